@@ -1,0 +1,153 @@
+"""The LD control law (paper eqs. 2-7, SPEC section 2) and its collision avoidance, in numba.
+
+Robot frame (REP-103): x forward, y left, angles counter-clockwise positive. Neighbour and goal
+bearings enter as unit vectors, u(phi) = (cos phi, sin phi), nearest neighbour first.
+
+Collision avoidance (the paper gives no law; this is ours): if any IR reading is below the trigger
+distance the robot spins in place, away from the side (sensors at positive or negative mounting
+angles) whose nearest reading is smaller, at +-avoid_speed on each wheel. It pre-empts flock
+centring but CoM is still computed, so CoM_prev stays current.
+
+Controllers: CONTROLLER_LD (the paper's law), CONTROLLER_CENTRING (LD without the dCoM alignment
+term: turn = K0*K1*angle(CoM)) and CONTROLLER_BOIDS (Reynolds-style alignment with explicit
+neighbour headings: the dCoM direction is replaced by the direction of the summed neighbour
+heading vectors).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+CONTROLLER_LD = 0
+CONTROLLER_CENTRING = 1
+CONTROLLER_BOIDS = 2
+CONTROLLERS = {"ld": CONTROLLER_LD, "centring": CONTROLLER_CENTRING, "boids": CONTROLLER_BOIDS}
+
+# Parameter vector layout (ld_flocking.params.PARAM_NAMES order).
+I_V, I_N, I_C, I_M, I_K0, I_K1, I_K2, I_P = range(8)
+
+
+@njit(cache=True, inline="always")
+def vector_angle(x: float, y: float) -> float:
+    """Direction (rad, (-pi, pi]) of a vector; 0 for the zero vector."""
+    if x == 0.0 and y == 0.0:
+        return 0.0
+    return math.atan2(y, x)
+
+
+@njit(cache=True, inline="always")
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle (rad) to (-pi, pi]."""
+    wrapped = angle - 2.0 * math.pi * math.floor((angle + math.pi) / (2.0 * math.pi))
+    return math.pi if wrapped <= -math.pi else wrapped
+
+
+@njit(cache=True)
+def odometry_delta(x0: float, y0: float, h0: float, x1: float, y1: float, h1: float) -> tuple[float, float, float]:
+    """Odometry between two poses (world frame): heading change dh (rad, wrapped) and the displacement
+    e expressed in the robot frame rotated by dh/2 from the first pose (midpoint approximation)."""
+    dh = wrap_angle(h1 - h0)
+    mid = h0 + 0.5 * dh
+    c = math.cos(mid)
+    s = math.sin(mid)
+    wx = x1 - x0
+    wy = y1 - y0
+    return dh, c * wx + s * wy, -s * wx + c * wy
+
+
+@njit(cache=True)
+def ld_step(params: np.ndarray, count: int, ranges: np.ndarray, bear_x: np.ndarray, bear_y: np.ndarray,
+            head_x: np.ndarray, head_y: np.ndarray, goal_x: float, goal_y: float,
+            has_prev: bool, prev_x: float, prev_y: float, dh: float, ex: float, ey: float,
+            ir: np.ndarray, ir_left: np.ndarray, ir_trigger: float, avoid_speed: float,
+            max_wheel_speed: float, controller: int) -> tuple[float, float, float, float]:
+    """One sensory cycle of one robot: returns (left, right) wheel speeds (m/s) and CoM (robot frame, m).
+
+    ``count`` neighbours are given nearest first; only the first N with range <= M are used.
+    ``head_x/head_y`` (neighbour headings as unit vectors in the robot frame) are read by the boids
+    controller only. ``ir_left[k]`` is True for sensors mounted on the left (positive angle).
+    """
+    n_max = params[I_N]
+    cushion = params[I_C]
+    max_range = params[I_M]
+    com_x = params[I_P] * goal_x
+    com_y = params[I_P] * goal_y
+    hsum_x = 0.0
+    hsum_y = 0.0
+    used = 0
+    limit = int(n_max)
+    for k in range(count):
+        if used >= limit:
+            break
+        r = ranges[k]
+        if r > max_range:
+            continue
+        weight = (r - cushion) / n_max
+        com_x += weight * bear_x[k]
+        com_y += weight * bear_y[k]
+        if controller == CONTROLLER_BOIDS:
+            hsum_x += head_x[k]
+            hsum_y += head_y[k]
+        used += 1
+
+    if controller == CONTROLLER_BOIDS:
+        align_angle = vector_angle(hsum_x, hsum_y)
+    elif controller == CONTROLLER_CENTRING:
+        align_angle = 0.0
+    else:
+        if has_prev:
+            c = math.cos(0.5 * dh)
+            s = math.sin(0.5 * dh)
+            # R(-dh/2) * (R(-dh/2) * CoM_prev - e)   (eq. 3)
+            ax = c * prev_x + s * prev_y - ex
+            ay = -s * prev_x + c * prev_y - ey
+            moved_x = c * ax + s * ay
+            moved_y = -s * ax + c * ay
+        else:
+            moved_x = com_x
+            moved_y = com_y
+        align_angle = vector_angle(com_x - moved_x, com_y - moved_y)  # angle(dCoM), eq. 4
+
+    turn = params[I_K0] * (align_angle + params[I_K1] * vector_angle(com_x, com_y))
+    # |CoM| cos(angle(CoM)) is the forward component of CoM (eq. 5).
+    gain = (max_range + params[I_K2] * com_x) / max_range
+    left = (params[I_V] - turn) * gain
+    right = (params[I_V] + turn) * gain
+
+    nearest_left = ir_trigger
+    nearest_right = ir_trigger
+    for k in range(ir.shape[0]):
+        if ir_left[k]:
+            nearest_left = min(nearest_left, ir[k])
+        else:
+            nearest_right = min(nearest_right, ir[k])
+    if nearest_left < ir_trigger or nearest_right < ir_trigger:
+        if nearest_left <= nearest_right:
+            left, right = avoid_speed, -avoid_speed
+        else:
+            left, right = -avoid_speed, avoid_speed
+
+    left = min(max(left, -max_wheel_speed), max_wheel_speed)
+    right = min(max(right, -max_wheel_speed), max_wheel_speed)
+    return left, right, com_x, com_y
+
+
+@njit(cache=True)
+def ld_step_batch(params: np.ndarray, counts: np.ndarray, ranges: np.ndarray, bear_x: np.ndarray,
+                  bear_y: np.ndarray, head_x: np.ndarray, head_y: np.ndarray, goal: np.ndarray,
+                  has_prev: np.ndarray, com_prev: np.ndarray, odometry: np.ndarray, ir: np.ndarray,
+                  ir_left: np.ndarray, ir_trigger: float, avoid_speed: float, max_wheel_speed: float,
+                  controller: int, wheels_out: np.ndarray, com_out: np.ndarray) -> None:
+    """``ld_step`` over a batch of B robots: params (B, 8), neighbour arrays (B, K), goal (B, 2),
+    com_prev (B, 2), odometry (B, 3) = (dh, ex, ey), ir (B, S); writes wheels_out and com_out (B, 2)."""
+    for b in range(params.shape[0]):
+        left, right, cx, cy = ld_step(params[b], counts[b], ranges[b], bear_x[b], bear_y[b], head_x[b], head_y[b],
+                                      goal[b, 0], goal[b, 1], has_prev[b], com_prev[b, 0], com_prev[b, 1],
+                                      odometry[b, 0], odometry[b, 1], odometry[b, 2], ir[b], ir_left,
+                                      ir_trigger, avoid_speed, max_wheel_speed, controller)
+        wheels_out[b, 0] = left
+        wheels_out[b, 1] = right
+        com_out[b, 0] = cx
+        com_out[b, 1] = cy

@@ -1,0 +1,208 @@
+"""World geometry: ray casts, disc contacts and start-pose sampling (numba, world frame, metres).
+
+Obstacles are cylinders ``(x, y, radius)`` and oriented boxes built from barrier segments
+``(cx, cy, ux, uy, half_length, half_thickness)``; the arena walls are x = 0, y = 0, x = L, y = L.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .rng import STREAM_START, uniform
+
+INF = math.inf
+
+
+def segments_to_boxes(segments: np.ndarray) -> np.ndarray:
+    """Barrier segments (x1, y1, x2, y2, half_thickness) -> boxes (cx, cy, ux, uy, half_len, half_thick)."""
+    boxes = np.zeros((len(segments), 6), dtype=np.float64)
+    for index, (x1, y1, x2, y2, half_thickness) in enumerate(segments):
+        length = math.hypot(x2 - x1, y2 - y1)
+        boxes[index] = (0.5 * (x1 + x2), 0.5 * (y1 + y2), (x2 - x1) / length, (y2 - y1) / length, 0.5 * length, half_thickness)
+    return boxes
+
+
+@njit(cache=True, inline="always")
+def ray_circle(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float, radius: float) -> float:
+    """Distance along the unit ray (o, d) to a circle; 0 if o is inside; inf on a miss."""
+    fx = ox - cx
+    fy = oy - cy
+    b = fx * dx + fy * dy
+    c = fx * fx + fy * fy - radius * radius
+    if c <= 0.0:
+        return 0.0
+    if b > 0.0:
+        return INF
+    disc = b * b - c
+    if disc < 0.0:
+        return INF
+    return -b - math.sqrt(disc)
+
+
+@njit(cache=True, inline="always")
+def ray_box(ox: float, oy: float, dx: float, dy: float, box: np.ndarray) -> float:
+    """Distance along the unit ray (o, d) to an oriented box (slab test); 0 inside; inf on a miss."""
+    rx = ox - box[0]
+    ry = oy - box[1]
+    # Ray in the box frame: a along the box axis, b across it.
+    oa = rx * box[2] + ry * box[3]
+    ob = -rx * box[3] + ry * box[2]
+    da = dx * box[2] + dy * box[3]
+    db = -dx * box[3] + dy * box[2]
+    t_near = -INF
+    t_far = INF
+    for origin, direction, half in ((oa, da, box[4]), (ob, db, box[5])):
+        if abs(direction) < 1e-12:
+            if origin < -half or origin > half:
+                return INF
+        else:
+            t1 = (-half - origin) / direction
+            t2 = (half - origin) / direction
+            if t1 > t2:
+                t1, t2 = t2, t1
+            if t1 > t_near:
+                t_near = t1
+            if t2 < t_far:
+                t_far = t2
+    if t_near > t_far or t_far < 0.0:
+        return INF
+    return max(t_near, 0.0)
+
+
+@njit(cache=True, inline="always")
+def ray_walls(ox: float, oy: float, dx: float, dy: float, side: float) -> float:
+    """Distance along the unit ray (o, d), starting inside the arena, to its walls."""
+    t = INF
+    if dx > 1e-12:
+        t = min(t, (side - ox) / dx)
+    elif dx < -1e-12:
+        t = min(t, -ox / dx)
+    if dy > 1e-12:
+        t = min(t, (side - oy) / dy)
+    elif dy < -1e-12:
+        t = min(t, -oy / dy)
+    return max(t, 0.0)
+
+
+@njit(cache=True, inline="always")
+def box_closest_point(px: float, py: float, box: np.ndarray) -> tuple[float, float]:
+    """The point of an oriented box nearest to (px, py), in world coordinates."""
+    rx = px - box[0]
+    ry = py - box[1]
+    a = min(max(rx * box[2] + ry * box[3], -box[4]), box[4])
+    b = min(max(-rx * box[3] + ry * box[2], -box[5]), box[5])
+    return box[0] + a * box[2] - b * box[3], box[1] + a * box[3] + b * box[2]
+
+
+@njit(cache=True)
+def push_out_of_obstacles(x: float, y: float, radius: float, side: float, cylinders: np.ndarray, boxes: np.ndarray) -> tuple[float, float]:
+    """Move a disc centre the least distance so that it overlaps no wall, cylinder or box."""
+    for c in range(cylinders.shape[0]):
+        ddx = x - cylinders[c, 0]
+        ddy = y - cylinders[c, 1]
+        reach = radius + cylinders[c, 2]
+        d2 = ddx * ddx + ddy * ddy
+        if d2 < reach * reach:
+            d = math.sqrt(d2)
+            if d < 1e-12:
+                ddx, ddy, d = 1.0, 0.0, 1.0
+            x = cylinders[c, 0] + ddx / d * reach
+            y = cylinders[c, 1] + ddy / d * reach
+    for b in range(boxes.shape[0]):
+        qx, qy = box_closest_point(x, y, boxes[b])
+        ddx = x - qx
+        ddy = y - qy
+        d2 = ddx * ddx + ddy * ddy
+        if d2 < radius * radius:
+            d = math.sqrt(d2)
+            if d < 1e-12:
+                # Centre inside the box: leave across the nearer long face.
+                rx = x - boxes[b, 0]
+                ry = y - boxes[b, 1]
+                across = -rx * boxes[b, 3] + ry * boxes[b, 2]
+                sign = 1.0 if across >= 0.0 else -1.0
+                shift = boxes[b, 5] + radius - abs(across)
+                x += sign * -boxes[b, 3] * shift
+                y += sign * boxes[b, 2] * shift
+            else:
+                x = qx + ddx / d * radius
+                y = qy + ddy / d * radius
+    x = min(max(x, radius), side - radius)
+    y = min(max(y, radius), side - radius)
+    return x, y
+
+
+@njit(cache=True)
+def resolve_contacts(px: np.ndarray, py: np.ndarray, movable: np.ndarray, radius: float, side: float,
+                     cylinders: np.ndarray, boxes: np.ndarray, iterations: int) -> None:
+    """Separate overlapping discs in place: robots from obstacles and walls, then from each other.
+
+    Immovable robots (failed ones) are never moved; a movable robot overlapping one moves the whole way.
+    """
+    n = px.shape[0]
+    reach2 = 4.0 * radius * radius
+    for _ in range(iterations):
+        for i in range(n):
+            if movable[i]:
+                px[i], py[i] = push_out_of_obstacles(px[i], py[i], radius, side, cylinders, boxes)
+        moved = False
+        for i in range(n):
+            for j in range(i + 1, n):
+                ddx = px[j] - px[i]
+                ddy = py[j] - py[i]
+                d2 = ddx * ddx + ddy * ddy
+                if d2 >= reach2 or not (movable[i] or movable[j]):
+                    continue
+                d = math.sqrt(d2)
+                if d < 1e-12:
+                    ddx, ddy, d = 1.0, 0.0, 1.0
+                overlap = 2.0 * radius - d
+                nx = ddx / d
+                ny = ddy / d
+                share_i = 0.5 if (movable[i] and movable[j]) else (1.0 if movable[i] else 0.0)
+                share_j = 1.0 - share_i
+                px[i] -= nx * overlap * share_i
+                py[i] -= ny * overlap * share_i
+                px[j] += nx * overlap * share_j
+                py[j] += ny * overlap * share_j
+                moved = True
+        if not moved:
+            break
+    for i in range(n):
+        if movable[i]:
+            px[i], py[i] = push_out_of_obstacles(px[i], py[i], radius, side, cylinders, boxes)
+
+
+@njit(cache=True)
+def sample_start_poses(seed: int, area: np.ndarray, n: int, radius: float, clearance: float,
+                       px: np.ndarray, py: np.ndarray, heading: np.ndarray) -> bool:
+    """Random non-overlapping positions and random headings inside ``area`` (x0, y0, x1, y1).
+
+    Deterministic in ``seed``. Returns False if the robots do not fit after many attempts.
+    """
+    width = area[2] - area[0] - 2.0 * radius
+    height = area[3] - area[1] - 2.0 * radius
+    min_d2 = (2.0 * radius + clearance) ** 2
+    counter = 0
+    for i in range(n):
+        placed = False
+        for _ in range(10000):
+            x = area[0] + radius + uniform(seed, STREAM_START, counter) * width
+            y = area[1] + radius + uniform(seed, STREAM_START, counter + 1) * height
+            counter += 2
+            ok = True
+            for j in range(i):
+                if (x - px[j]) ** 2 + (y - py[j]) ** 2 < min_d2:
+                    ok = False
+                    break
+            if ok:
+                px[i] = x
+                py[i] = y
+                placed = True
+                break
+        if not placed:
+            return False
+        heading[i] = math.pi - 2.0 * math.pi * uniform(seed, STREAM_START, 1_000_000_000 + i)
+    return True

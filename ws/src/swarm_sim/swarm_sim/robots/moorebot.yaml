@@ -1,0 +1,13 @@
+# Moorebot-like differential-drive disc. Lengths in m, speeds in m/s, angles in degrees
+# (robot frame: x forward, y left, counter-clockwise positive).
+name: moorebot
+radius: 0.12
+wheel_base: 0.20
+max_wheel_speed: 0.30
+mass: 1.5
+ir:
+  angles_deg: [60.0, 20.0, -20.0, -60.0]
+  min_range: 0.10
+  max_range: 0.80
+  trigger_distance: 0.25
+avoid_speed: 0.15

@@ -1,0 +1,157 @@
+"""Sensor emulation, shared by the batch engine and the simulator node (numba, one robot at a time).
+
+- range/bearing: every other robot (failed ones included) within ``sensor_range``, nearest first;
+  bearings are returned as unit vectors in the robot frame (x forward, y left), which avoids
+  trigonometry per neighbour; optional Gaussian noise on range (m) and bearing (rad).
+- goal bearing: unit vector in the robot frame towards the centre of the goal area B.
+- IR: four rays from the robot's rim against walls, cylinders, barrier boxes and other robots;
+  distance from the rim in m, clamped to [min_range, max_range].
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .geometry import INF, ray_box, ray_circle, ray_walls
+from .rng import STREAM_BEARING_NOISE, STREAM_RANGE_NOISE, normal
+
+MAX_ROBOTS = 1024  # noise counters are laid out per (step, robot, slot) with this stride
+
+
+@njit(cache=True)
+def pairwise_d2(px: np.ndarray, py: np.ndarray, d2: np.ndarray) -> None:
+    """Squared distances between all robot centres (m^2), written into the (n, n) array ``d2``."""
+    n = px.shape[0]
+    for i in range(n):
+        d2[i, i] = 0.0
+        for j in range(i + 1, n):
+            ddx = px[j] - px[i]
+            ddy = py[j] - py[i]
+            value = ddx * ddx + ddy * ddy
+            d2[i, j] = value
+            d2[j, i] = value
+
+
+@njit(cache=True)
+def sense_neighbours(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray,
+                     d2: np.ndarray, sensor_range: float, limit: int,
+                     range_noise: float, bearing_noise: float, seed: int, step: int,
+                     order: np.ndarray, ranges: np.ndarray, bear_x: np.ndarray, bear_y: np.ndarray) -> int:
+    """Range (m) and bearing unit vector (robot frame) of the nearest others of robot ``i``.
+
+    Fills the first ``k = min(limit, visible)`` entries of ``order`` (robot indices), ``ranges``,
+    ``bear_x``, ``bear_y``, nearest first (ties by index), and returns k.
+    """
+    n = px.shape[0]
+    range2 = sensor_range * sensor_range
+    count = 0
+    for j in range(n):
+        if j == i or d2[i, j] > range2:
+            continue
+        # insertion sort by squared distance, keeping at most `limit` entries
+        slot = count
+        while slot > 0 and d2[i, order[slot - 1]] > d2[i, j]:
+            if slot < limit:
+                order[slot] = order[slot - 1]
+            slot -= 1
+        if slot < limit:
+            order[slot] = j
+        if count < limit:
+            count += 1
+    c = cos_h[i]
+    s = sin_h[i]
+    for slot in range(count):
+        j = order[slot]
+        r = math.sqrt(d2[i, j])
+        wx = px[j] - px[i]
+        wy = py[j] - py[i]
+        bx = (c * wx + s * wy) / r
+        by = (-s * wx + c * wy) / r
+        if range_noise > 0.0 or bearing_noise > 0.0:
+            counter = (step * MAX_ROBOTS + i) * MAX_ROBOTS + slot
+            r = max(r + range_noise * normal(seed, STREAM_RANGE_NOISE, counter), 0.0)
+            if bearing_noise > 0.0:
+                delta = bearing_noise * normal(seed, STREAM_BEARING_NOISE, counter)
+                cd = math.cos(delta)
+                sd = math.sin(delta)
+                bx, by = cd * bx - sd * by, sd * bx + cd * by
+        ranges[slot] = r
+        bear_x[slot] = bx
+        bear_y[slot] = by
+    return count
+
+
+@njit(cache=True, inline="always")
+def goal_vector(x: float, y: float, c: float, s: float, goal_x: float, goal_y: float) -> tuple[float, float]:
+    """Unit vector (robot frame) towards the goal point; (0, 0) when standing on it."""
+    wx = goal_x - x
+    wy = goal_y - y
+    d = math.sqrt(wx * wx + wy * wy)
+    if d < 1e-12:
+        return 0.0, 0.0
+    return (c * wx + s * wy) / d, (-s * wx + c * wy) / d
+
+
+@njit(cache=True)
+def cast_ir(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray, d2: np.ndarray,
+            radius: float, ir_cos: np.ndarray, ir_sin: np.ndarray, cast_range: float,
+            min_range: float, max_range: float, side: float,
+            cylinders: np.ndarray, boxes: np.ndarray, out: np.ndarray) -> None:
+    """IR readings of robot ``i`` (m from its rim) into ``out``; max_range where nothing is within cast_range.
+
+    Obstacles farther than cast_range from the rim are culled before any ray is cast.
+    """
+    x = px[i]
+    y = py[i]
+    c = cos_h[i]
+    s = sin_h[i]
+    reach = radius + cast_range
+    near_wall = x < reach or y < reach or x > side - reach or y > side - reach
+    n_sensors = ir_cos.shape[0]
+    for k in range(n_sensors):
+        out[k] = max_range
+    hit_any = near_wall
+    robot_reach2 = (reach + radius) ** 2
+    for j in range(px.shape[0]):
+        if j != i and d2[i, j] < robot_reach2:
+            hit_any = True
+    if not hit_any:
+        for q in range(cylinders.shape[0]):
+            ddx = cylinders[q, 0] - x
+            ddy = cylinders[q, 1] - y
+            if ddx * ddx + ddy * ddy < (reach + cylinders[q, 2]) ** 2:
+                hit_any = True
+                break
+    if not hit_any:
+        for b in range(boxes.shape[0]):
+            rx = x - boxes[b, 0]
+            ry = y - boxes[b, 1]
+            along = abs(rx * boxes[b, 2] + ry * boxes[b, 3]) - boxes[b, 4]
+            across = abs(-rx * boxes[b, 3] + ry * boxes[b, 2]) - boxes[b, 5]
+            if along < reach and across < reach:
+                hit_any = True
+                break
+    if not hit_any:
+        return
+    for k in range(n_sensors):
+        dx = c * ir_cos[k] - s * ir_sin[k]
+        dy = s * ir_cos[k] + c * ir_sin[k]
+        ox = x + radius * dx
+        oy = y + radius * dy
+        best = INF
+        if near_wall:
+            best = ray_walls(ox, oy, dx, dy, side)
+        for j in range(px.shape[0]):
+            if j != i and d2[i, j] < robot_reach2:
+                best = min(best, ray_circle(ox, oy, dx, dy, px[j], py[j], radius))
+        for q in range(cylinders.shape[0]):
+            ddx = cylinders[q, 0] - x
+            ddy = cylinders[q, 1] - y
+            if ddx * ddx + ddy * ddy < (reach + cylinders[q, 2]) ** 2:
+                best = min(best, ray_circle(ox, oy, dx, dy, cylinders[q, 0], cylinders[q, 1], cylinders[q, 2]))
+        for b in range(boxes.shape[0]):
+            best = min(best, ray_box(ox, oy, dx, dy, boxes[b]))
+        if best <= cast_range:
+            out[k] = min(max(best, min_range), max_range)

@@ -1,0 +1,111 @@
+"""The flocking task (SPEC section 3): failures, the end condition, T, D, I and the cost C.
+
+- Failures: at the end of every failure period (default 1 s) each working robot fails with
+  probability theta, robots taken in index order, until the cap (half the robots) is reached.
+- End: when ceil(goal_fraction * n) robots have entered B (a robot counts once it has ever been
+  inside B), or at the timeout; a timed-out trial scores T = timeout.
+- T: trial time (s). D: mean path length (m) over the whole trial of the robots that entered B
+  (of all robots if none did). I: mean distance (m) over all pairs of working robots, averaged
+  over the sensory cycles. C = alpha*T + beta*D + gamma*I; performance is -C.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from swarm_sim.rng import STREAM_FAILURE, uniform
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of eq. 1: alpha per second, beta per metre travelled, gamma per metre of spread."""
+
+    alpha: float = 1.0 / 60.0
+    beta: float = 0.1
+    gamma: float = 1.0
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.alpha, self.beta, self.gamma], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Task rules shared by the batch engine and the trial manager node."""
+
+    failure_period: float = 1.0  # s
+    max_failure_fraction: float = 0.5
+    goal_fraction: float = 0.5
+    weights: CostWeights = CostWeights()
+
+    def failure_cap(self, robots: int) -> int:
+        return int(math.floor(self.max_failure_fraction * robots))
+
+    def goal_count(self, robots: int) -> int:
+        return max(1, int(math.ceil(self.goal_fraction * robots - 1e-9)))
+
+
+F_DEFAULT_THETA = 0.003  # failure probability per robot per period of the F condition
+
+
+@njit(cache=True)
+def draw_failures(seed: int, period: int, theta: float, failed: np.ndarray, cap: int) -> int:
+    """Fail working robots at random for failure period ``period``; returns how many failed now."""
+    already = 0
+    for i in range(failed.shape[0]):
+        if failed[i]:
+            already += 1
+    new = 0
+    if theta <= 0.0:
+        return 0
+    for i in range(failed.shape[0]):
+        if already + new >= cap:
+            break
+        if not failed[i] and uniform(seed, STREAM_FAILURE, period * 4096 + i) < theta:
+            failed[i] = True
+            new += 1
+    return new
+
+
+@njit(cache=True, inline="always")
+def in_area(x: float, y: float, area: np.ndarray) -> bool:
+    """Whether a point lies inside an axis-aligned area (x0, y0, x1, y1)."""
+    return area[0] <= x <= area[2] and area[1] <= y <= area[3]
+
+
+@njit(cache=True)
+def mean_working_distance(d2: np.ndarray, failed: np.ndarray) -> float:
+    """Mean distance (m) over all pairs of working robots; 0 with fewer than two."""
+    n = failed.shape[0]
+    total = 0.0
+    pairs = 0
+    for i in range(n):
+        if failed[i]:
+            continue
+        for j in range(i + 1, n):
+            if not failed[j]:
+                total += math.sqrt(d2[i, j])
+                pairs += 1
+    return total / pairs if pairs > 0 else 0.0
+
+
+@njit(cache=True)
+def mean_success_path(path_length: np.ndarray, entered: np.ndarray) -> float:
+    """D: mean path length (m) of the robots that entered B, or of all robots if none did."""
+    total = 0.0
+    count = 0
+    for i in range(path_length.shape[0]):
+        if entered[i]:
+            total += path_length[i]
+            count += 1
+    if count == 0:
+        return np.mean(path_length)
+    return total / count
+
+
+@njit(cache=True, inline="always")
+def trial_cost(t: float, d: float, spread: float, weights: np.ndarray) -> float:
+    """C = alpha*T + beta*D + gamma*I (eq. 1)."""
+    return weights[0] * t + weights[1] * d + weights[2] * spread
