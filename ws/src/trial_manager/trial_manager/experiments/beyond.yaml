@@ -1,0 +1,21 @@
+# Beyond the paper (issue 4): the same racing optimiser applied to LD, to a flock-centring-only
+# controller (LD without the dCoM alignment term) and to Reynolds boids, on the paper's 4
+# conditions, each against Optuna TPE and random search at equal trial budgets.
+#   flock optimize --experiment beyond && flock report results/beyond.sqlite
+name: beyond
+description: LD vs centring vs boids, racing vs TPE vs random search, at equal trial budgets.
+seed: 20070411
+runs: 10
+timeout: 600.0
+optimizer: {cycles: 10, eta: 0.05, gamma: 0.05, epsilon: 10, max_iterations: 60, eval_trials: 30}
+controllers: [ld, centring, boids]   # conditions are named Obs1NF, Obs1NF-centring, Obs1NF-boids, ...
+conditions:
+  - {name: Obs1NF, world: obs1, theta: 0.0}
+  - {name: Obs1F,  world: obs1, theta: F}
+  - {name: Obs2NF, world: obs2, theta: 0.0}
+  - {name: Obs2F,  world: obs2, theta: F}
+baselines:
+  methods: [tpe, random]
+  budget: match              # the trials the racing run of the same condition and run used
+  trials_per_suggestion: 10  # each suggested set is scored by the mean cost of 10 trials
+  batch: 8                   # suggestions asked at once (TPE with constant liar)

@@ -1,0 +1,195 @@
+"""``flock optimize`` and ``flock report``: argparse sub-commands, plus ``bench_optimize()``.
+
+``register(subparsers)`` adds both sub-commands to the ``flock`` parser; each sets
+``args.func`` to a handler returning an exit status. User errors (bad experiment file, bad
+option, incompatible results database) print one line and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import List, Optional, Sequence
+
+__all__ = ["register", "main", "bench_optimize", "cmd_optimize", "cmd_report"]
+
+def _user_errors() -> tuple:
+    from .backends import BackendError
+    from .experiment import ExperimentError
+    from .store import StoreError
+
+    return (ExperimentError, StoreError, BackendError)
+
+
+def register(subparsers: "argparse._SubParsersAction") -> None:
+    """Add the ``optimize`` and ``report`` sub-commands to a ``flock`` sub-parser set."""
+    p = subparsers.add_parser(
+        "optimize",
+        help="run (or resume) an off-line optimisation experiment",
+        description=(
+            "Run the paper's off-line optimiser (8 sequential 1-D races per cycle, Tukey HSD "
+            "elimination, a 30-trial evaluation after each cycle) for every condition and run of an "
+            "experiment, on the batch engine. Every finished trial is stored in an SQLite database; "
+            "running the same command again resumes a killed experiment without repeating a trial."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--experiment", default="paper", metavar="NAME|PATH",
+                   help="a shipped experiment (paper, smoke, beyond, ...) or a path to an experiment YAML")
+    p.add_argument("--db", default=None, metavar="PATH",
+                   help="results database (default: results/<experiment name>.sqlite)")
+    p.add_argument("--workers", type=int, default=1, metavar="K",
+                   help="local worker processes; 1 = in this process (the engine is multi-threaded)")
+    p.add_argument("--ray", default=None, metavar="ADDRESS",
+                   help="run trials on Ray: a cluster address, 'auto' (join a running cluster or start a "
+                        "local one) or 'local'")
+    p.add_argument("--conditions", nargs="+", default=None, metavar="NAME",
+                   help="only these conditions (default: all of the experiment's)")
+    p.add_argument("--runs", type=int, default=None, metavar="N", help="only runs 0..N-1 (default: all)")
+    p.add_argument("--chunk-size", type=int, default=None, metavar="TRIALS",
+                   help="most trials per engine call (default: the experiment's runner.chunk_size)")
+    p.add_argument("--evaluator", default=None, metavar="MODULE:FUNC",
+                   help="advanced: evaluate trials with MODULE.FUNC(world_name, specs) instead of the batch engine")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--report", default=None, metavar="DIR", help="write the report to DIR when finished")
+    p.set_defaults(func=cmd_optimize)
+
+    r = subparsers.add_parser(
+        "report",
+        help="write a Markdown + PNG report from a results database",
+        description=(
+            "Write the optimisation report of a results database: per-cycle performance (Fig. 5), "
+            "result frequency curves of all 8 parameters (Figs. 6-7), pointwise one-way ANOVA between "
+            "conditions, final parameter sets, controller and baseline comparisons, trials and wall time."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    r.add_argument("db", metavar="RESULTS_DB", help="results database written by 'flock optimize'")
+    r.add_argument("--out", default=None, metavar="DIR", help="report folder (default: <RESULTS_DB without .sqlite>-report)")
+    r.add_argument("--experiment", default=None, metavar="NAME", help="which experiment of the database (default: the only one)")
+    r.set_defaults(func=cmd_report)
+
+
+def cmd_optimize(args: argparse.Namespace) -> int:
+    """Handler of ``flock optimize``."""
+    from .backends import load_evaluator, make_backend
+    from .experiment import load_experiment, select
+    from .progress import make_progress
+    from .runner import run_experiment
+
+    exp = load_experiment(args.experiment)
+    select(exp, args.conditions, args.runs)  # option errors before anything starts
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise _usage(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    if args.workers < 1:
+        raise _usage(f"--workers must be >= 1, got {args.workers}")
+    db = args.db or os.path.join("results", f"{exp.name}.sqlite")
+    evaluate = load_evaluator(args.evaluator)
+    backend = make_backend(evaluate, workers=args.workers, ray_address=args.ray)
+    progress = make_progress(f"flock optimize {exp.name} ({backend.describe()})", args.quiet)
+    try:
+        runner = run_experiment(exp, db, backend, args.conditions, args.runs, progress, args.chunk_size,
+                                argv=sys.argv)
+    finally:
+        if progress is not None:
+            progress.close()
+        backend.close()
+    st = runner.stats
+    if not args.quiet:
+        print(f"{exp.name}: {st.evaluated} trials evaluated, {st.replayed} replayed from {db}, "
+              f"{st.wall_s:.1f} s ({st.evaluated / max(st.wall_s, 1e-9):.0f} trials/s)")
+    if args.report:
+        from .report import write_report
+
+        path = write_report(db, args.report, experiment=exp.name)
+        if not args.quiet:
+            print(f"report: {path}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """Handler of ``flock report``."""
+    from .report import write_report
+
+    out = args.out or (str(Path(args.db).with_suffix("")) + "-report")
+    path = write_report(args.db, out, experiment=args.experiment)
+    print(f"report: {path}")
+    return 0
+
+
+def _usage(msg: str) -> Exception:
+    from .experiment import ExperimentError
+
+    return ExperimentError(msg)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """Call ``args.func``; user errors become one line on stderr and status 2."""
+    try:
+        return int(args.func(args) or 0)
+    except _user_errors() as err:
+        print(f"flock {getattr(args, 'command', '')}: error: {err}".replace("flock : ", "flock: "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("flock: interrupted (finished trials are stored; run the same command to resume)", file=sys.stderr)
+        return 130
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Stand-alone entry (``python -m trial_manager.optimize``) with the two sub-commands."""
+    parser = argparse.ArgumentParser(prog="flock", description="Off-line optimiser of the LD flocking parameters.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    register(sub)
+    args = parser.parse_args(argv)
+    return run_command(args)
+
+
+def bench_optimize(experiment: str = "paper", condition: Optional[str] = None, workers: int = 1) -> dict:
+    """Time one full optimisation run (run 0 of one condition, all cycles) on the batch engine.
+
+    Returns ``run_wall_s`` (s, store writes included, the engine's JIT warm-up excluded),
+    ``trials_per_s`` (all trials of the run, evaluations included), trial counts and final cost.
+    """
+    from ld_flocking.params import LDParams
+    from trial_manager.engine import TrialSpec
+
+    from .backends import engine_evaluate, make_backend
+    from .experiment import load_experiment
+    from .runner import run_experiment
+
+    exp = load_experiment(experiment)
+    cond = exp.condition(condition) if condition else exp.conditions[0]
+    # warm-up: compile / load the engine before timing
+    engine_evaluate(cond.world, [TrialSpec(params=LDParams.default(), seed=0, timeout=1.0, controller=cond.controller)])
+    with tempfile.TemporaryDirectory() as tmp:
+        backend = make_backend(engine_evaluate, workers=workers)
+        t0 = time.perf_counter()
+        try:
+            runner = run_experiment(exp, os.path.join(tmp, "bench.sqlite"), backend, [cond.name], 1, None)
+        finally:
+            backend.close()
+        wall = time.perf_counter() - t0
+    job = runner.jobs[(cond.name, 0, "race")]
+    total = job.trials_used + job.eval_trials_used
+    last = job.evals.get(exp.cycles)
+    return {
+        "experiment": exp.name,
+        "condition": cond.name,
+        "cycles": exp.cycles,
+        "run_wall_s": round(wall, 3),
+        "trials_per_s": round(total / wall, 1),
+        "trials": total,
+        "race_trials": job.trials_used,
+        "eval_trials": job.eval_trials_used,
+        "final_cost": None if last is None else last["stats"]["mean_C"],
+        "cap_hits": sum(1 for r in job.races if r["cap_hit"]),
+    }
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
