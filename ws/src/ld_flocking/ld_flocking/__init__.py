@@ -1,0 +1,1 @@
+"""Leaderless distributed (LD) flocking controller: parameters, control law and ROS node."""

@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'ld_flocking'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='LD Flocking Maintainers',
+    maintainer_email='maintainers@ld-flocking.org',
+    description='Leaderless distributed (LD) flocking controller and its per-robot ROS 2 node.',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={
+        'console_scripts': [
+            'ld_node = ld_flocking.node:main',
+        ],
+    },
+)
