@@ -1,0 +1,10 @@
+# Emulated range/bearing sensing of one robot for one sensory cycle: the neighbours it senses
+# (at most N nearest within range M; failed robots are sensed too). range[i] and bearing[i]
+# describe the same neighbour; both arrays have the same length (0 when none is sensed).
+# header.stamp: time of the sensory cycle; header.frame_id: the robot's base frame.
+std_msgs/Header header
+
+# Distance to each neighbour (m).
+float64[] range
+# Bearing of each neighbour (rad), robot frame (x forward, y left), CCW positive, in (-pi, pi].
+float64[] bearing

@@ -1,0 +1,14 @@
+# What happened to one robot during a trial.
+
+# Robot index in the trial (0-based).
+uint32 robot_id
+# True if the robot failed (stopped) during the trial.
+bool failed
+# Simulated time of the failure since trial start (s); -1 if it never failed.
+float64 failure_time
+# True if the robot entered the goal area B.
+bool reached_goal
+# Simulated time at which it first entered B (s); -1 if never.
+float64 goal_time
+# Distance travelled over the whole trial (m).
+float64 path_length
