@@ -116,6 +116,7 @@ class BaselineRun(OptimisationRun):
                     self.best_cost_seen, self.best_index = mean_c, dict(idx)
             s += q
             used = s * self.per_suggestion
+            self.trials_used = used
             self.trace.append([used, self.best_cost_seen])
             while cp < len(self.checkpoints) and (used >= self.checkpoints[cp] or s >= self.n_suggestions):
                 assert self.best_index is not None

@@ -53,6 +53,10 @@ def register(subparsers: "argparse._SubParsersAction") -> None:
     p.add_argument("--runs", type=int, default=None, metavar="N", help="only runs 0..N-1 (default: all)")
     p.add_argument("--chunk-size", type=int, default=None, metavar="TRIALS",
                    help="most trials per engine call (default: the experiment's runner.chunk_size)")
+    p.add_argument("--lookahead", type=int, default=None, metavar="L",
+                   help="race iterations asked per block after epsilon; > 1 gives bigger batches when "
+                        "few runs share the engine, at the price of some wasted trials; results do not change "
+                        "(default: the experiment's runner.lookahead)")
     p.add_argument("--evaluator", default=None, metavar="MODULE:FUNC",
                    help="advanced: evaluate trials with MODULE.FUNC(world_name, specs) instead of the batch engine")
     p.add_argument("--quiet", action="store_true", help="no progress display")
@@ -86,6 +90,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     select(exp, args.conditions, args.runs)  # option errors before anything starts
     if args.chunk_size is not None and args.chunk_size < 1:
         raise _usage(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    if args.lookahead is not None and args.lookahead < 1:
+        raise _usage(f"--lookahead must be >= 1, got {args.lookahead}")
     if args.workers < 1:
         raise _usage(f"--workers must be >= 1, got {args.workers}")
     db = args.db or os.path.join("results", f"{exp.name}.sqlite")
@@ -94,7 +100,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     progress = make_progress(f"flock optimize {exp.name} ({backend.describe()})", args.quiet)
     try:
         runner = run_experiment(exp, db, backend, args.conditions, args.runs, progress, args.chunk_size,
-                                argv=sys.argv)
+                                argv=sys.argv, lookahead=args.lookahead)
     finally:
         if progress is not None:
             progress.close()
@@ -149,7 +155,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     return run_command(args)
 
 
-def bench_optimize(experiment: str = "paper", condition: Optional[str] = None, workers: int = 1) -> dict:
+def bench_optimize(experiment: str = "paper", condition: Optional[str] = None, workers: int = 1,
+                   lookahead: Optional[int] = None) -> dict:
     """Time one full optimisation run (run 0 of one condition, all cycles) on the batch engine.
 
     Returns ``run_wall_s`` (s, store writes included, the engine's JIT warm-up excluded),
@@ -170,12 +177,13 @@ def bench_optimize(experiment: str = "paper", condition: Optional[str] = None, w
         backend = make_backend(engine_evaluate, workers=workers)
         t0 = time.perf_counter()
         try:
-            runner = run_experiment(exp, os.path.join(tmp, "bench.sqlite"), backend, [cond.name], 1, None)
+            runner = run_experiment(exp, os.path.join(tmp, "bench.sqlite"), backend, [cond.name], 1, None,
+                                    lookahead=lookahead)
         finally:
             backend.close()
         wall = time.perf_counter() - t0
     job = runner.jobs[(cond.name, 0, "race")]
-    total = job.trials_used + job.eval_trials_used
+    total = job.trials_told + job.eval_trials_used
     last = job.evals.get(exp.cycles)
     return {
         "experiment": exp.name,
@@ -185,6 +193,8 @@ def bench_optimize(experiment: str = "paper", condition: Optional[str] = None, w
         "trials_per_s": round(total / wall, 1),
         "trials": total,
         "race_trials": job.trials_used,
+        "race_trials_evaluated": job.trials_told,
+        "lookahead": runner.lookahead,
         "eval_trials": job.eval_trials_used,
         "final_cost": None if last is None else last["stats"]["mean_C"],
         "cap_hits": sum(1 for r in job.races if r["cap_hit"]),

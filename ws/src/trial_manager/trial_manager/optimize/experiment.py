@@ -40,10 +40,10 @@ _TOP_KEYS = {
     "name", "description", "seed", "runs", "timeout", "optimizer", "conditions",
     "controllers", "grids", "baselines", "runner",
 }
-_OPT_KEYS = {"cycles", "eta", "gamma", "epsilon", "max_iterations", "eval_trials"}
+_OPT_KEYS = {"cycles", "eta", "gamma", "epsilon", "max_iterations", "eval_trials", "quantile"}
 _COND_KEYS = {"name", "world", "theta", "controller"}
 _BASE_KEYS = {"methods", "budget", "trials_per_suggestion", "batch", "checkpoints"}
-_RUNNER_KEYS = {"chunk_size"}
+_RUNNER_KEYS = {"chunk_size", "lookahead"}
 
 
 class ExperimentError(ValueError):
@@ -97,7 +97,9 @@ class Experiment:
     conditions: Tuple[Condition, ...]
     grids: Dict[str, Tuple[float, ...]]
     baselines: Optional[BaselineConfig] = None
-    chunk_size: int = 2048
+    quantile: str = "fast"  # studentized range quantile: "fast" quadrature or "scipy" (tukey.py)
+    chunk_size: int = 2048  # most trials per engine call (does not change results)
+    lookahead: int = 1  # race iterations per block after epsilon (does not change results)
     source: str = "<dict>"
     yaml_text: str = ""
 
@@ -123,6 +125,7 @@ class Experiment:
             "epsilon": self.epsilon,
             "max_iterations": self.max_iterations,
             "eval_trials": self.eval_trials,
+            "quantile": self.quantile,
             "conditions": [
                 {"name": c.name, "world": c.world, "theta": c.theta, "controller": c.controller, "base_name": c.base_name}
                 for c in self.conditions
@@ -323,6 +326,9 @@ def experiment_from_dict(
     if max_iter < epsilon + 1:
         raise _fail(source, "optimizer.max_iterations", f"must be >= epsilon + 1 = {epsilon + 1}, got {max_iter}")
     eval_trials = _int(opt.get("eval_trials", 30), source, "optimizer.eval_trials", 1)
+    quantile = opt.get("quantile", "fast")
+    if quantile not in ("fast", "scipy"):
+        raise _fail(source, "optimizer.quantile", f"expected 'fast' or 'scipy', got {quantile!r}")
 
     controllers_raw = data.get("controllers", ["ld"])
     if not isinstance(controllers_raw, list) or not controllers_raw:
@@ -401,6 +407,7 @@ def experiment_from_dict(
     runner = _mapping(data.get("runner", {}) or {}, source, "runner")
     _check_keys(runner, _RUNNER_KEYS, source, "runner")
     chunk_size = _int(runner.get("chunk_size", 2048), source, "runner.chunk_size", 1)
+    lookahead = _int(runner.get("lookahead", 1), source, "runner.lookahead", 1)
 
     return Experiment(
         name=name,
@@ -417,7 +424,9 @@ def experiment_from_dict(
         conditions=tuple(conditions),
         grids=grids,
         baselines=baselines,
+        quantile=quantile,
         chunk_size=chunk_size,
+        lookahead=lookahead,
         source=source,
         yaml_text=yaml_text,
     )

@@ -68,7 +68,8 @@ class OptimisationRun:
         self.exp, self.condition, self.run = exp, condition, int(run)
         self.param_names: Tuple[str, ...] = tuple(PARAM_NAMES)
         self.grids = {k: tuple(exp.grids[k]) for k in self.param_names}
-        self.trials_used = 0  # optimisation trials told (evaluations excluded)
+        self.trials_used = 0  # optimisation trials the method consumed (its budget; evaluations excluded)
+        self.trials_told = 0  # optimisation trials evaluated (>= trials_used with race lookahead)
         self.eval_trials_used = 0
         self.evals: Dict[int, dict] = {}  # cycle/checkpoint -> {"params":..., "stats":...}
         self._eval_open: Dict[int, Tuple[Block, Dict[TrialKey, ResultRow], dict]] = {}
@@ -139,7 +140,7 @@ class OptimisationRun:
             if key in self._block_results:
                 raise KeyError(f"trial {key.as_str()} was told twice")
             self._block_results[key] = row
-            self.trials_used += 1
+            self.trials_told += 1
             if len(self._block_results) == len(self._block):
                 self._step(self._block_results)
             return
@@ -180,14 +181,19 @@ class OptimisationRun:
 
 
 class RacingRun(OptimisationRun):
-    """The paper's optimiser: random initial set, then cycles of 8 races and an evaluation."""
+    """The paper's optimiser: random initial set, then cycles of 8 races and an evaluation.
+
+    lookahead: race iterations asked per block (see ``Race``); changes batch sizes and wasted
+    trials, never the outcome. ``trials_used`` counts the trials the races consumed.
+    """
 
     method = "race"
 
-    def __init__(self, exp: Experiment, condition: Condition, run: int) -> None:
+    def __init__(self, exp: Experiment, condition: Condition, run: int, lookahead: int = 1) -> None:
         super().__init__(exp, condition, run)
         from ld_flocking.params import LDParams
 
+        self.lookahead = int(lookahead)
         self.initial_index = initial_indices(exp.seed, run, self.grids)
         self.indices: Dict[str, int] = dict(self.initial_index)
         self.params = LDParams.from_mapping({k: self.grids[k][i] for k, i in self.indices.items()})
@@ -206,7 +212,9 @@ class RacingRun(OptimisationRun):
             for name in self.param_names:
                 self.current_race = (cycle, name)
                 grid = self.grids[name]
-                race = Race(grid, self.exp.eta, self.exp.gamma, self.exp.epsilon, self.exp.max_iterations)
+                race = Race(grid, self.exp.eta, self.exp.gamma, self.exp.epsilon, self.exp.max_iterations,
+                            self.lookahead, self.exp.quantile)
+                used_before = self.trials_used
                 while not race.done:
                     block: Block = {}
                     where: Dict[TrialKey, Tuple[int, int]] = {}
@@ -216,6 +224,7 @@ class RacingRun(OptimisationRun):
                         where[req.key] = (i, j)
                     results = yield block
                     race.tell({where[k]: -results[k][3] for k in block})
+                    self.trials_used = used_before + race.trials
                 out = race.outcome
                 assert out is not None
                 cycle_trials += out.trials
@@ -248,6 +257,7 @@ class RacingRun(OptimisationRun):
             "done": self.done,
             "cycles_done": self.cycle,
             "trials_used": self.trials_used,
+            "trials_evaluated": self.trials_told,
             "eval_trials_used": self.eval_trials_used,
             "cap_hits": sum(1 for r in self.races if r["cap_hit"]),
             "initial_indices": dict(self.initial_index),

@@ -48,7 +48,7 @@ def condition_rows(runner, started: Dict[Tuple[str, str], float], t0: float) -> 
             "condition": cond if method == "race" else f"{cond} [{method}]",
             "cycle": cycle,
             "runs": f"{sum(j.done for j in jobs)}/{len(jobs)}",
-            "trials": sum(j.trials_used + j.eval_trials_used for j in jobs),
+            "trials": sum(j.trials_told + j.eval_trials_used for j in jobs),
             "best": min(j.best_cost() for j in jobs),
             "rate": evaluated / elapsed,
             "eta": eta,

@@ -14,6 +14,7 @@ lies *above* P_max, so the rule removes x_i when ``P_max - mean_i > D - eta * |P
 Ask/tell: ``ask()`` returns the (design point index, iteration) pairs still needed before the next
 decision; no decision is taken before iteration epsilon + 1, so the first ask returns iterations
 1..epsilon+1 for every point at once (larger batches, same result). ``tell`` takes performances.
+(This generalises the brief's ``ask() -> list[point index]`` of one iteration: the pairs of a block.)
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ class RaceOutcome:
     iterations: int
     trials: int
     cap_hit: bool
+    told: int = 0  # trials evaluated for the race, speculative ones included (>= trials)
     eliminated_at: Dict[int, int] = field(default_factory=dict)  # point index -> iteration removed
     final_active: List[int] = field(default_factory=list)
     means: Dict[int, float] = field(default_factory=dict)  # point index -> mean y at the end
@@ -65,6 +67,7 @@ class RaceOutcome:
             "iterations": self.iterations,
             "trials": self.trials,
             "cap_hit": self.cap_hit,
+            "told": self.told,
             "eliminated_at": {str(k): v for k, v in self.eliminated_at.items()},
             "final_active": list(self.final_active),
             "means": {str(k): v for k, v in self.means.items()},
@@ -78,6 +81,11 @@ class Race:
     gamma: significance of the Tukey HSD critical difference, in (0, 1).
     epsilon: iterations before the first elimination test (tests run once j > epsilon), >= 2.
     max_iterations: the iteration cap for ties (>= epsilon + 1).
+    quantile: how the studentized range quantile is computed ("fast" or "scipy", see tukey).
+    lookahead: iterations asked per block after the first test (1 = the paper's one at a time).
+    Asking L > 1 speculatively gives bigger batches when few races run; the decisions, and so
+    the outcome, do not change (results are consumed in iteration order); the trials of points
+    removed inside a block are wasted (``told - trials``).
     """
 
     def __init__(
@@ -87,6 +95,8 @@ class Race:
         gamma: float,
         epsilon: int,
         max_iterations: int,
+        lookahead: int = 1,
+        quantile: str = "fast",
     ) -> None:
         if len(values) < 1:
             raise ValueError("a race needs at least one design point")
@@ -101,6 +111,11 @@ class Race:
         self.values = tuple(float(v) for v in values)
         self.eta, self.gamma, self.epsilon = float(eta), float(gamma), int(epsilon)
         self.max_iterations = int(max_iterations)
+        if lookahead < 1:
+            raise ValueError(f"lookahead must be >= 1, got {lookahead}")
+        self.lookahead = int(lookahead)
+        self.quantile = quantile
+        self.told = 0  # results received, speculative ones included
         self.active: List[int] = list(range(len(self.values)))
         self.samples: Dict[int, List[float]] = {i: [] for i in self.active}
         self.iteration = 0  # iterations completed
@@ -117,8 +132,10 @@ class Race:
         return self.outcome is not None
 
     def _next_decision_iteration(self) -> int:
-        """The iteration after which the next elimination test (or the cap) happens."""
-        return min(max(self.iteration + 1, self.epsilon + 1), self.max_iterations)
+        """The last iteration of the next block: the next elimination test (or the cap), plus
+        ``lookahead - 1`` speculative iterations."""
+        first = max(self.iteration + 1, self.epsilon + 1)
+        return min(first + self.lookahead - 1, self.max_iterations)
 
     def ask(self) -> List[PointIter]:
         """(point, iteration) pairs whose performances are needed before the next decision."""
@@ -144,24 +161,30 @@ class Race:
             self._advance()
 
     def _advance(self) -> None:
-        """All pending results are in: append them in iteration order, then test."""
-        for (i, j) in sorted(self._pending, key=lambda pi: (pi[1], pi[0])):
-            self.samples[i].append(self._pending[(i, j)])  # type: ignore[arg-type]
-            self.trials += 1
-        self.iteration = max(j for (_, j) in self._pending)
+        """All pending results are in: consume them iteration by iteration, testing after each;
+        results of points removed earlier in the block (lookahead) are discarded."""
+        last = max(j for (_, j) in self._pending)
+        self.told += len(self._pending)
+        for j in range(self.iteration + 1, last + 1):
+            if self.done:
+                break
+            for i in self.active:
+                self.samples[i].append(self._pending[(i, j)])  # type: ignore[arg-type]
+            self.trials += len(self.active)
+            self.iteration = j
+            if j > self.epsilon:
+                mat = np.array([self.samples[i] for i in self.active])
+                d = critical_difference(mat, self.gamma, self.quantile)
+                mask, _ = removal_mask(mat.mean(axis=1), d, self.eta)
+                for i, gone in zip(list(self.active), mask):
+                    if gone:
+                        self.eliminated_at[i] = j
+                self.active = [i for i, gone in zip(self.active, mask) if not gone]
+            if len(self.active) == 1:
+                self._finish(cap_hit=False)
+            elif j >= self.max_iterations:
+                self._finish(cap_hit=True)
         self._pending = {}
-        if self.iteration > self.epsilon:
-            mat = np.array([self.samples[i] for i in self.active])
-            d = critical_difference(mat, self.gamma)
-            mask, _ = removal_mask(mat.mean(axis=1), d, self.eta)
-            for i, gone in zip(list(self.active), mask):
-                if gone:
-                    self.eliminated_at[i] = self.iteration
-            self.active = [i for i, gone in zip(self.active, mask) if not gone]
-        if len(self.active) == 1:
-            self._finish(cap_hit=False)
-        elif self.iteration >= self.max_iterations:
-            self._finish(cap_hit=True)
 
     def means(self) -> Dict[int, float]:
         """Mean performance per design point that has samples."""
@@ -179,6 +202,7 @@ class Race:
             iterations=self.iteration,
             trials=self.trials,
             cap_hit=cap_hit,
+            told=self.told,
             eliminated_at=dict(self.eliminated_at),
             final_active=list(self.active),
             means=means,

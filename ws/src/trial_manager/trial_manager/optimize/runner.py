@@ -48,6 +48,8 @@ class ExperimentRunner:
 
     progress: optional callable(runner) called after every finished chunk (the live display).
     chunk_size: most trials per engine call (default: the experiment's runner.chunk_size).
+    lookahead: race iterations per block (default: the experiment's runner.lookahead).
+    Neither changes any result.
     """
 
     def __init__(
@@ -60,6 +62,7 @@ class ExperimentRunner:
         progress: Optional[Callable[["ExperimentRunner"], None]] = None,
         chunk_size: Optional[int] = None,
         argv: Sequence[str] = (),
+        lookahead: Optional[int] = None,
     ) -> None:
         self.exp = exp
         self.store = store
@@ -67,6 +70,7 @@ class ExperimentRunner:
         self.conditions, self.n_runs = select(exp, conditions, runs)
         self.progress = progress
         self.chunk_size = int(chunk_size or exp.chunk_size)
+        self.lookahead = int(lookahead or exp.lookahead)
         self.argv = list(argv)
         self.stats = RunnerStats()
         self.jobs: Dict[JobId, OptimisationRun] = {}
@@ -75,7 +79,7 @@ class ExperimentRunner:
         self.evaluated_by_job: Dict[JobId, int] = {}
         for cond in self.conditions:
             for run in range(self.n_runs):
-                self._add(RacingRun(exp, cond, run))
+                self._add(RacingRun(exp, cond, run, self.lookahead))
                 if exp.baselines is not None:
                     if exp.baselines.budget == "match":
                         self._deferred[(cond.name, run, "race")] = list(exp.baselines.methods)
@@ -233,9 +237,10 @@ def run_experiment(
     progress: Optional[Callable[[ExperimentRunner], None]] = None,
     chunk_size: Optional[int] = None,
     argv: Sequence[str] = (),
+    lookahead: Optional[int] = None,
 ) -> ExperimentRunner:
     """Open (or create) the store at ``db_path`` and run or resume the experiment there."""
     with ResultStore(db_path) as store:
-        runner = ExperimentRunner(exp, store, backend, conditions, runs, progress, chunk_size, argv)
+        runner = ExperimentRunner(exp, store, backend, conditions, runs, progress, chunk_size, argv, lookahead)
         runner.run()
     return runner
