@@ -162,6 +162,9 @@ export PIP_DISABLE_PIP_VERSION_CHECK=1
 if [ "$FORCE" = 1 ] || [ ! -f "$VENV/.stamp-requirements" ] \
         || [ "$(cat "$VENV/.stamp-requirements")" != "$(req_key)" ]; then
     log "pip install -r requirements.txt (first time: about a minute; log: .venv/pip-install.log)"
+    case "$PYVER" in 3.12|3.13)
+        log "  note: pybullet 3.2.7 has no wheel for Python $PYVER; pip compiles it (about 10 min once)" ;;
+    esac
     rm -f "$VENV/.stamp-requirements"
     if ! "$VENV/bin/python" -m pip install --no-input -r "$REQ" >"$VENV/pip-install.log" 2>&1; then
         grep -v '^WARNING: Location' "$VENV/pip-install.log" | tail -n 30 >&2
