@@ -4,9 +4,12 @@ Robot frame (REP-103): x forward, y left, angles counter-clockwise positive. Nei
 bearings enter as unit vectors, u(phi) = (cos phi, sin phi), nearest neighbour first.
 
 Collision avoidance (the paper gives no law; this is ours): if any IR reading is below the trigger
-distance the robot spins in place, away from the side (sensors at positive or negative mounting
-angles) whose nearest reading is smaller, at +-avoid_speed on each wheel. It pre-empts flock
-centring but CoM is still computed, so CoM_prev stays current.
+distance the robot turns away from the side (sensors at positive or negative mounting angles)
+whose nearest reading is smaller. If a front sensor (within FRONT_SECTOR of straight ahead) is
+triggered it spins in place at +-avoid_speed; if only side sensors are, it veers away while driving
+on (wheels at 1.5 and 0.5 times avoid_speed), which lets robots slide along walls and obstacles
+instead of stalling in front of them. It pre-empts flock centring but CoM is still computed, so
+CoM_prev stays current.
 
 Controllers: CONTROLLER_LD (the paper's law), CONTROLLER_CENTRING (LD without the dCoM alignment
 term: turn = K0*K1*angle(CoM)) and CONTROLLER_BOIDS (Reynolds-style alignment with explicit
@@ -24,6 +27,8 @@ CONTROLLER_LD = 0
 CONTROLLER_CENTRING = 1
 CONTROLLER_BOIDS = 2
 CONTROLLERS = {"ld": CONTROLLER_LD, "centring": CONTROLLER_CENTRING, "boids": CONTROLLER_BOIDS}
+
+FRONT_SECTOR = math.radians(30.0)  # rad: IR sensors this close to straight ahead count as front
 
 # Parameter vector layout (ld_flocking.params.PARAM_NAMES order).
 I_V, I_N, I_C, I_M, I_K0, I_K1, I_K2, I_P = range(8)
@@ -61,7 +66,7 @@ def odometry_delta(x0: float, y0: float, h0: float, x1: float, y1: float, h1: fl
 def ld_step(params: np.ndarray, count: int, ranges: np.ndarray, bear_x: np.ndarray, bear_y: np.ndarray,
             head_x: np.ndarray, head_y: np.ndarray, goal_x: float, goal_y: float,
             has_prev: bool, prev_x: float, prev_y: float, dh: float, ex: float, ey: float,
-            ir: np.ndarray, ir_left: np.ndarray, ir_trigger: float, avoid_speed: float,
+            ir: np.ndarray, ir_left: np.ndarray, ir_front: np.ndarray, ir_trigger: float, avoid_speed: float,
             max_wheel_speed: float, controller: int) -> tuple[float, float, float, float]:
     """One sensory cycle of one robot: returns (left, right) wheel speeds (m/s) and CoM (robot frame, m).
 
@@ -118,16 +123,20 @@ def ld_step(params: np.ndarray, count: int, ranges: np.ndarray, bear_x: np.ndarr
 
     nearest_left = ir_trigger
     nearest_right = ir_trigger
+    front_blocked = False
     for k in range(ir.shape[0]):
         if ir_left[k]:
             nearest_left = min(nearest_left, ir[k])
         else:
             nearest_right = min(nearest_right, ir[k])
+        if ir_front[k] and ir[k] < ir_trigger:
+            front_blocked = True
     if nearest_left < ir_trigger or nearest_right < ir_trigger:
-        if nearest_left <= nearest_right:
-            left, right = avoid_speed, -avoid_speed
+        away = -1.0 if nearest_left <= nearest_right else 1.0  # -1: turn right (clockwise)
+        if front_blocked:
+            left, right = -away * avoid_speed, away * avoid_speed
         else:
-            left, right = -avoid_speed, avoid_speed
+            left, right = avoid_speed * (1.0 - 0.5 * away), avoid_speed * (1.0 + 0.5 * away)
 
     left = min(max(left, -max_wheel_speed), max_wheel_speed)
     right = min(max(right, -max_wheel_speed), max_wheel_speed)
@@ -138,14 +147,14 @@ def ld_step(params: np.ndarray, count: int, ranges: np.ndarray, bear_x: np.ndarr
 def ld_step_batch(params: np.ndarray, counts: np.ndarray, ranges: np.ndarray, bear_x: np.ndarray,
                   bear_y: np.ndarray, head_x: np.ndarray, head_y: np.ndarray, goal: np.ndarray,
                   has_prev: np.ndarray, com_prev: np.ndarray, odometry: np.ndarray, ir: np.ndarray,
-                  ir_left: np.ndarray, ir_trigger: float, avoid_speed: float, max_wheel_speed: float,
-                  controller: int, wheels_out: np.ndarray, com_out: np.ndarray) -> None:
+                  ir_left: np.ndarray, ir_front: np.ndarray, ir_trigger: float, avoid_speed: float,
+                  max_wheel_speed: float, controller: int, wheels_out: np.ndarray, com_out: np.ndarray) -> None:
     """``ld_step`` over a batch of B robots: params (B, 8), neighbour arrays (B, K), goal (B, 2),
     com_prev (B, 2), odometry (B, 3) = (dh, ex, ey), ir (B, S); writes wheels_out and com_out (B, 2)."""
     for b in range(params.shape[0]):
         left, right, cx, cy = ld_step(params[b], counts[b], ranges[b], bear_x[b], bear_y[b], head_x[b], head_y[b],
                                       goal[b, 0], goal[b, 1], has_prev[b], com_prev[b, 0], com_prev[b, 1],
-                                      odometry[b, 0], odometry[b, 1], odometry[b, 2], ir[b], ir_left,
+                                      odometry[b, 0], odometry[b, 1], odometry[b, 2], ir[b], ir_left, ir_front,
                                       ir_trigger, avoid_speed, max_wheel_speed, controller)
         wheels_out[b, 0] = left
         wheels_out[b, 1] = right

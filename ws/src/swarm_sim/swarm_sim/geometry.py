@@ -2,6 +2,11 @@
 
 Obstacles are cylinders ``(x, y, radius)`` and oriented boxes built from barrier segments
 ``(cx, cy, ux, uy, half_length, half_thickness)``; the arena walls are x = 0, y = 0, x = L, y = L.
+
+A proximity grid culls obstacles before any ray cast or contact test: cell (ix, iy) of side
+GRID_CELL holds a bit mask of the obstacles that come within a given reach of any point of the
+cell (bit c: cylinder c, bit n_cyl + b: box b, WALL_BIT: the walls). Obstacles past bit 61 are
+always tested.
 """
 from __future__ import annotations
 
@@ -13,6 +18,46 @@ from numba import njit
 from .rng import STREAM_START, uniform
 
 INF = math.inf
+GRID_CELL = 0.1  # m
+WALL_BIT = 62
+ALL_OBSTACLES = -1  # a mask with every bit set
+
+
+@njit(cache=True, inline="always")
+def obstacle_bit(index: int) -> int:
+    """Mask bit of obstacle ``index`` (cylinders first, then boxes); shared bits past 61."""
+    return 1 << min(index, 61)
+
+
+def build_proximity_grid(side: float, cylinders: np.ndarray, boxes: np.ndarray, reach: float) -> np.ndarray:
+    """(cells, cells) int64 masks of the obstacles within ``reach`` (m) of each cell (see module doc)."""
+    cells = int(math.ceil(side / GRID_CELL))
+    centres = (np.arange(cells) + 0.5) * GRID_CELL
+    cx, cy = np.meshgrid(centres, centres, indexing="ij")
+    margin = reach + GRID_CELL * math.sqrt(0.5)  # cell centre to any point of the cell
+    grid = np.zeros((cells, cells), dtype=np.int64)
+    for c, (x, y, radius) in enumerate(cylinders):
+        near = np.hypot(cx - x, cy - y) - radius < margin
+        grid[near] |= obstacle_bit(c)
+    for b, box in enumerate(boxes):
+        rx = cx - box[0]
+        ry = cy - box[1]
+        along = np.maximum(np.abs(rx * box[2] + ry * box[3]) - box[4], 0.0)
+        across = np.maximum(np.abs(-rx * box[3] + ry * box[2]) - box[5], 0.0)
+        grid[np.hypot(along, across) < margin] |= obstacle_bit(len(cylinders) + b)
+    wall_distance = np.minimum(np.minimum(cx, cy), np.minimum(side - cx, side - cy))
+    grid[wall_distance < margin] |= 1 << WALL_BIT
+    return grid
+
+
+@njit(cache=True, inline="always")
+def grid_mask(grid: np.ndarray, x: float, y: float) -> int:
+    """The obstacle mask of the cell containing (x, y); every bit outside the arena."""
+    ix = int(math.floor(x / GRID_CELL))
+    iy = int(math.floor(y / GRID_CELL))
+    if ix < 0 or iy < 0 or ix >= grid.shape[0] or iy >= grid.shape[1]:
+        return ALL_OBSTACLES
+    return grid[ix, iy]
 
 
 def segments_to_boxes(segments: np.ndarray) -> np.ndarray:
@@ -97,9 +142,19 @@ def box_closest_point(px: float, py: float, box: np.ndarray) -> tuple[float, flo
 
 
 @njit(cache=True)
-def push_out_of_obstacles(x: float, y: float, radius: float, side: float, cylinders: np.ndarray, boxes: np.ndarray) -> tuple[float, float]:
-    """Move a disc centre the least distance so that it overlaps no wall, cylinder or box."""
-    for c in range(cylinders.shape[0]):
+def push_out_of_obstacles(x: float, y: float, radius: float, side: float, cylinders: np.ndarray,
+                          boxes: np.ndarray, grid: np.ndarray) -> tuple[float, float]:
+    """Move a disc centre the least distance so that it overlaps no wall, cylinder or box.
+
+    ``grid`` is a proximity grid built with reach >= radius.
+    """
+    mask = grid_mask(grid, x, y)
+    if mask == 0:
+        return x, y
+    n_cyl = cylinders.shape[0]
+    for c in range(n_cyl):
+        if not mask & obstacle_bit(c):
+            continue
         ddx = x - cylinders[c, 0]
         ddy = y - cylinders[c, 1]
         reach = radius + cylinders[c, 2]
@@ -111,6 +166,8 @@ def push_out_of_obstacles(x: float, y: float, radius: float, side: float, cylind
             x = cylinders[c, 0] + ddx / d * reach
             y = cylinders[c, 1] + ddy / d * reach
     for b in range(boxes.shape[0]):
+        if not mask & obstacle_bit(n_cyl + b):
+            continue
         qx, qy = box_closest_point(x, y, boxes[b])
         ddx = x - qx
         ddy = y - qy
@@ -136,17 +193,20 @@ def push_out_of_obstacles(x: float, y: float, radius: float, side: float, cylind
 
 @njit(cache=True)
 def resolve_contacts(px: np.ndarray, py: np.ndarray, movable: np.ndarray, radius: float, side: float,
-                     cylinders: np.ndarray, boxes: np.ndarray, iterations: int) -> None:
+                     cylinders: np.ndarray, boxes: np.ndarray, grid: np.ndarray, iterations: int) -> None:
     """Separate overlapping discs in place: robots from obstacles and walls, then from each other.
 
-    Immovable robots (failed ones) are never moved; a movable robot overlapping one moves the whole way.
+    Immovable robots (failed ones) are never moved; a movable robot overlapping one moves the whole
+    way. Robots pushed by another are pushed out of obstacles again, up to ``iterations`` rounds.
+    ``grid`` is a proximity grid built with reach >= radius.
     """
     n = px.shape[0]
     reach2 = 4.0 * radius * radius
+    for i in range(n):
+        if movable[i]:
+            px[i], py[i] = push_out_of_obstacles(px[i], py[i], radius, side, cylinders, boxes, grid)
+    pushed = np.zeros(n, dtype=np.bool_)
     for _ in range(iterations):
-        for i in range(n):
-            if movable[i]:
-                px[i], py[i] = push_out_of_obstacles(px[i], py[i], radius, side, cylinders, boxes)
         moved = False
         for i in range(n):
             for j in range(i + 1, n):
@@ -167,12 +227,15 @@ def resolve_contacts(px: np.ndarray, py: np.ndarray, movable: np.ndarray, radius
                 py[i] -= ny * overlap * share_i
                 px[j] += nx * overlap * share_j
                 py[j] += ny * overlap * share_j
+                pushed[i] = share_i > 0.0
+                pushed[j] = share_j > 0.0
                 moved = True
         if not moved:
             break
-    for i in range(n):
-        if movable[i]:
-            px[i], py[i] = push_out_of_obstacles(px[i], py[i], radius, side, cylinders, boxes)
+        for i in range(n):
+            if pushed[i]:
+                px[i], py[i] = push_out_of_obstacles(px[i], py[i], radius, side, cylinders, boxes, grid)
+                pushed[i] = False
 
 
 @njit(cache=True)

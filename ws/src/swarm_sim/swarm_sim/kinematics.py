@@ -16,7 +16,7 @@ CONTACT_ITERATIONS = 4
 @njit(cache=True)
 def drive_step(px: np.ndarray, py: np.ndarray, heading: np.ndarray, left: np.ndarray, right: np.ndarray,
                movable: np.ndarray, wheel_base: float, radius: float, side: float,
-               cylinders: np.ndarray, boxes: np.ndarray, dt: float) -> None:
+               cylinders: np.ndarray, boxes: np.ndarray, contact_grid: np.ndarray, dt: float) -> None:
     """Advance every movable robot one cycle of ``dt`` s at wheel speeds (m/s), then resolve contacts.
 
     Midpoint integration: the robot moves v*dt along the heading at the middle of the cycle.
@@ -31,4 +31,4 @@ def drive_step(px: np.ndarray, py: np.ndarray, heading: np.ndarray, left: np.nda
         px[i] += v * dt * math.cos(mid)
         py[i] += v * dt * math.sin(mid)
         heading[i] = wrap_angle(heading[i] + w * dt)
-    resolve_contacts(px, py, movable, radius, side, cylinders, boxes, CONTACT_ITERATIONS)
+    resolve_contacts(px, py, movable, radius, side, cylinders, boxes, contact_grid, CONTACT_ITERATIONS)

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .geometry import INF, ray_box, ray_circle, ray_walls
+from .geometry import INF, WALL_BIT, grid_mask, obstacle_bit, ray_box, ray_circle, ray_walls
 from .rng import STREAM_BEARING_NOISE, STREAM_RANGE_NOISE, normal
 
 MAX_ROBOTS = 1024  # noise counters are laid out per (step, robot, slot) with this stride
@@ -98,60 +98,47 @@ def goal_vector(x: float, y: float, c: float, s: float, goal_x: float, goal_y: f
 def cast_ir(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray, d2: np.ndarray,
             radius: float, ir_cos: np.ndarray, ir_sin: np.ndarray, cast_range: float,
             min_range: float, max_range: float, side: float,
-            cylinders: np.ndarray, boxes: np.ndarray, out: np.ndarray) -> None:
+            cylinders: np.ndarray, boxes: np.ndarray, grid: np.ndarray, out: np.ndarray) -> None:
     """IR readings of robot ``i`` (m from its rim) into ``out``; max_range where nothing is within cast_range.
 
-    Obstacles farther than cast_range from the rim are culled before any ray is cast.
+    ``grid`` is a proximity grid built with reach >= radius + cast_range: obstacles it does not
+    list, and robots farther than that, are culled before any ray is cast.
     """
     x = px[i]
     y = py[i]
-    c = cos_h[i]
-    s = sin_h[i]
-    reach = radius + cast_range
-    near_wall = x < reach or y < reach or x > side - reach or y > side - reach
     n_sensors = ir_cos.shape[0]
     for k in range(n_sensors):
         out[k] = max_range
-    hit_any = near_wall
-    robot_reach2 = (reach + radius) ** 2
+    mask = grid_mask(grid, x, y)
+    robot_reach2 = (2.0 * radius + cast_range) ** 2
+    near_robot = False
     for j in range(px.shape[0]):
         if j != i and d2[i, j] < robot_reach2:
-            hit_any = True
-    if not hit_any:
-        for q in range(cylinders.shape[0]):
-            ddx = cylinders[q, 0] - x
-            ddy = cylinders[q, 1] - y
-            if ddx * ddx + ddy * ddy < (reach + cylinders[q, 2]) ** 2:
-                hit_any = True
-                break
-    if not hit_any:
-        for b in range(boxes.shape[0]):
-            rx = x - boxes[b, 0]
-            ry = y - boxes[b, 1]
-            along = abs(rx * boxes[b, 2] + ry * boxes[b, 3]) - boxes[b, 4]
-            across = abs(-rx * boxes[b, 3] + ry * boxes[b, 2]) - boxes[b, 5]
-            if along < reach and across < reach:
-                hit_any = True
-                break
-    if not hit_any:
+            near_robot = True
+            break
+    if mask == 0 and not near_robot:
         return
+    c = cos_h[i]
+    s = sin_h[i]
+    n_cyl = cylinders.shape[0]
     for k in range(n_sensors):
         dx = c * ir_cos[k] - s * ir_sin[k]
         dy = s * ir_cos[k] + c * ir_sin[k]
         ox = x + radius * dx
         oy = y + radius * dy
         best = INF
-        if near_wall:
+        if mask & (1 << WALL_BIT):
             best = ray_walls(ox, oy, dx, dy, side)
-        for j in range(px.shape[0]):
-            if j != i and d2[i, j] < robot_reach2:
-                best = min(best, ray_circle(ox, oy, dx, dy, px[j], py[j], radius))
-        for q in range(cylinders.shape[0]):
-            ddx = cylinders[q, 0] - x
-            ddy = cylinders[q, 1] - y
-            if ddx * ddx + ddy * ddy < (reach + cylinders[q, 2]) ** 2:
-                best = min(best, ray_circle(ox, oy, dx, dy, cylinders[q, 0], cylinders[q, 1], cylinders[q, 2]))
-        for b in range(boxes.shape[0]):
-            best = min(best, ray_box(ox, oy, dx, dy, boxes[b]))
+        if near_robot:
+            for j in range(px.shape[0]):
+                if j != i and d2[i, j] < robot_reach2:
+                    best = min(best, ray_circle(ox, oy, dx, dy, px[j], py[j], radius))
+        if mask != 0:
+            for q in range(n_cyl):
+                if mask & obstacle_bit(q):
+                    best = min(best, ray_circle(ox, oy, dx, dy, cylinders[q, 0], cylinders[q, 1], cylinders[q, 2]))
+            for b in range(boxes.shape[0]):
+                if mask & obstacle_bit(n_cyl + b):
+                    best = min(best, ray_box(ox, oy, dx, dy, boxes[b]))
         if best <= cast_range:
             out[k] = min(max(best, min_range), max_range)

@@ -18,9 +18,9 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from ld_flocking.law import CONTROLLER_BOIDS, CONTROLLERS, ld_step, odometry_delta
+from ld_flocking.law import CONTROLLER_BOIDS, CONTROLLERS, FRONT_SECTOR, ld_step, odometry_delta
 from ld_flocking.params import PARAM_BOUNDS, LDParams
-from swarm_sim.geometry import sample_start_poses, segments_to_boxes
+from swarm_sim.geometry import build_proximity_grid, sample_start_poses, segments_to_boxes
 from swarm_sim.kinematics import drive_step
 from swarm_sim.sensors import cast_ir, goal_vector, pairwise_d2, sense_neighbours
 from swarm_sim.world import RobotModel, World, load_robot, load_world
@@ -96,8 +96,9 @@ class TrialResult:
 def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, controller: int,
                    range_noise: float, bearing_noise: float, n: int,
                    side: float, start_area: np.ndarray, goal_area: np.ndarray, goal_x: float, goal_y: float,
-                   cylinders: np.ndarray, boxes: np.ndarray, robot: np.ndarray, ir_cos: np.ndarray,
-                   ir_sin: np.ndarray, ir_left: np.ndarray, dt: float, period_steps: int, failure_cap: int,
+                   cylinders: np.ndarray, boxes: np.ndarray, ir_grid: np.ndarray, contact_grid: np.ndarray,
+                   robot: np.ndarray, ir_cos: np.ndarray,
+                   ir_sin: np.ndarray, ir_left: np.ndarray, ir_front: np.ndarray, dt: float, period_steps: int, failure_cap: int,
                    goal_count: int, weights: np.ndarray, record: bool, trajectory: np.ndarray,
                    result: np.ndarray, fail_step: np.ndarray, goal_step: np.ndarray, path: np.ndarray) -> None:
     """Run one trial to its end; writes the result row, per-robot step indices and path lengths."""
@@ -179,10 +180,10 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
                     head_y[k] = sin_h[j] * cos_h[i] - cos_h[j] * sin_h[i]
             gx, gy = goal_vector(px[i], py[i], cos_h[i], sin_h[i], goal_x, goal_y)
             cast_ir(i, px, py, cos_h, sin_h, d2, radius, ir_cos, ir_sin, ir_trigger, ir_min, ir_max,
-                    side, cylinders, boxes, ir)
+                    side, cylinders, boxes, ir_grid, ir)
             dh, ex, ey = odometry_delta(prev_x[i], prev_y[i], prev_h[i], px[i], py[i], heading[i])
             l, r, cx, cy = ld_step(params, count, ranges, bear_x, bear_y, head_x, head_y, gx, gy,
-                                   has_prev[i], com_x[i], com_y[i], dh, ex, ey, ir, ir_left, ir_trigger,
+                                   has_prev[i], com_x[i], com_y[i], dh, ex, ey, ir, ir_left, ir_front, ir_trigger,
                                    avoid_speed, max_wheel, controller)
             left[i] = l
             right[i] = r
@@ -192,7 +193,7 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
             prev_x[i] = px[i]
             prev_y[i] = py[i]
             prev_h[i] = heading[i]
-        drive_step(px, py, heading, left, right, movable, wheel_base, radius, side, cylinders, boxes, dt)
+        drive_step(px, py, heading, left, right, movable, wheel_base, radius, side, cylinders, boxes, contact_grid, dt)
         step += 1
         for i in range(n):
             if movable[i]:
@@ -222,8 +223,9 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
 def _run_batch(params: np.ndarray, theta: np.ndarray, seeds: np.ndarray, max_steps: np.ndarray,
                controller: np.ndarray, noise: np.ndarray, record_slot: np.ndarray, trajectories: np.ndarray,
                n: int, side: float, start_area: np.ndarray, goal_area: np.ndarray, goal_x: float, goal_y: float,
-               cylinders: np.ndarray, boxes: np.ndarray, robot: np.ndarray, ir_cos: np.ndarray,
-               ir_sin: np.ndarray, ir_left: np.ndarray, dt: float, period_steps: int, failure_cap: int,
+               cylinders: np.ndarray, boxes: np.ndarray, ir_grid: np.ndarray, contact_grid: np.ndarray,
+                   robot: np.ndarray, ir_cos: np.ndarray,
+               ir_sin: np.ndarray, ir_left: np.ndarray, ir_front: np.ndarray, dt: float, period_steps: int, failure_cap: int,
                goal_count: int, weights: np.ndarray, results: np.ndarray, fail_step: np.ndarray,
                goal_step: np.ndarray, path: np.ndarray) -> None:
     for k in prange(params.shape[0]):
@@ -231,8 +233,9 @@ def _run_batch(params: np.ndarray, theta: np.ndarray, seeds: np.ndarray, max_ste
         record = slot >= 0
         trajectory = trajectories[max(slot, 0)]
         simulate_trial(params[k], theta[k], seeds[k], max_steps[k], controller[k], noise[k, 0], noise[k, 1], n,
-                       side, start_area, goal_area, goal_x, goal_y, cylinders, boxes, robot, ir_cos, ir_sin,
-                       ir_left, dt, period_steps, failure_cap, goal_count, weights, record, trajectory,
+                       side, start_area, goal_area, goal_x, goal_y, cylinders, boxes, ir_grid, contact_grid,
+                       robot, ir_cos, ir_sin,
+                       ir_left, ir_front, dt, period_steps, failure_cap, goal_count, weights, record, trajectory,
                        results[k], fail_step[k], goal_step[k], path[k])
 
 
@@ -261,10 +264,14 @@ class BatchEngine:
         self._period_steps = int(round(period_steps))
         self._boxes = segments_to_boxes(self.world.segments)
         self._robot = robot_vector(self.robot)
+        side = self.world.arena_side
+        self._ir_grid = build_proximity_grid(side, self.world.cylinders, self._boxes, self.robot.radius + self.robot.ir_trigger)
+        self._contact_grid = build_proximity_grid(side, self.world.cylinders, self._boxes, self.robot.radius)
         angles = self.robot.ir_angle_array()
         self._ir_cos = np.cos(angles)
         self._ir_sin = np.sin(angles)
         self._ir_left = angles > 0.0
+        self._ir_front = np.abs(angles) < FRONT_SECTOR
 
     def steps_for(self, timeout: float) -> int:
         """Number of sensory cycles in a timeout of ``timeout`` s."""
@@ -305,7 +312,7 @@ class BatchEngine:
             with numba.parallel_chunksize(self.chunk_size):
                 _run_batch(params, theta, seeds, max_steps, controller, noise, record_slot, trajectories, n,
                            self.world.arena_side, area_a, area_b, goal_x, goal_y, self.world.cylinders,
-                           self._boxes, self._robot, self._ir_cos, self._ir_sin, self._ir_left, self.dt,
+                           self._boxes, self._ir_grid, self._contact_grid, self._robot, self._ir_cos, self._ir_sin, self._ir_left, self._ir_front, self.dt,
                            self._period_steps, self.task.failure_cap(n), self.task.goal_count(n),
                            self.task.weights.as_array(), results, fail_step, goal_step, path)
         finally:

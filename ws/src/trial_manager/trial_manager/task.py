@@ -21,10 +21,14 @@ from swarm_sim.rng import STREAM_FAILURE, uniform
 
 @dataclass(frozen=True)
 class CostWeights:
-    """Weights of eq. 1: alpha per second, beta per metre travelled, gamma per metre of spread."""
+    """Weights of eq. 1: alpha per second, beta per metre travelled, gamma per metre of spread.
 
-    alpha: float = 1.0 / 60.0
-    beta: float = 0.1
+    Chosen so that for a typical finished Obs1 trial with default parameters (T ~ 50 s, D ~ 9 m,
+    I ~ 1.5 m) each term contributes about a third of the cost; a timed-out trial's T term dominates.
+    """
+
+    alpha: float = 1.0 / 30.0
+    beta: float = 0.2
     gamma: float = 1.0
 
     def as_array(self) -> np.ndarray:
@@ -47,7 +51,7 @@ class TaskConfig:
         return max(1, int(math.ceil(self.goal_fraction * robots - 1e-9)))
 
 
-F_DEFAULT_THETA = 0.003  # failure probability per robot per period of the F condition
+F_DEFAULT_THETA = 0.005  # failure probability per robot per 1 s period in the F condition: ~2-3 failures per typical trial
 
 
 @njit(cache=True)
