@@ -19,6 +19,7 @@ from .rng import STREAM_START, uniform
 
 INF = math.inf
 GRID_CELL = 0.1  # m
+START_CLEARANCE = 0.02  # m: minimum gap between robots at the start
 WALL_BIT = 62
 ALL_OBSTACLES = -1  # a mask with every bit set
 
@@ -269,3 +270,14 @@ def sample_start_poses(seed: int, area: np.ndarray, n: int, radius: float, clear
             return False
         heading[i] = math.pi - 2.0 * math.pi * uniform(seed, STREAM_START, 1_000_000_000 + i)
     return True
+
+
+def start_poses(world, robot, seed: int, clearance: float = START_CLEARANCE) -> np.ndarray:
+    """Random non-overlapping start poses (n, 3) = (x, y, heading) inside A; deterministic in seed."""
+    n = world.robots
+    px = np.zeros(n)
+    py = np.zeros(n)
+    heading = np.zeros(n)
+    if not sample_start_poses(int(seed), world.area_array("start"), n, robot.radius, clearance, px, py, heading):
+        raise ValueError(f"the {n} robots of world '{world.name}' do not fit in its start area")
+    return np.stack([px, py, heading], axis=1)

@@ -142,3 +142,33 @@ def cast_ir(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np
                     best = min(best, ray_box(ox, oy, dx, dy, boxes[b]))
         if best <= cast_range:
             out[k] = min(max(best, min_range), max_range)
+
+
+def emulate_range_bearing(poses: np.ndarray, sensor_range: float, goal: tuple[float, float],
+                          range_noise: float = 0.0, bearing_noise: float = 0.0, seed: int = 0,
+                          step: int = 0) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]]:
+    """The overhead tracker's emulation for every robot from ground-truth poses (n, 3).
+
+    Returns per robot: (neighbour indices, ranges m, bearing_x, bearing_y) nearest first, and the
+    goal bearing unit vector (gx, gy), all in that robot's frame.
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    n = poses.shape[0]
+    px = np.ascontiguousarray(poses[:, 0])
+    py = np.ascontiguousarray(poses[:, 1])
+    cos_h = np.cos(poses[:, 2])
+    sin_h = np.sin(poses[:, 2])
+    d2 = np.empty((n, n))
+    pairwise_d2(px, py, d2)
+    out = []
+    size = max(n, 1)
+    for i in range(n):
+        order = np.zeros(size, dtype=np.int64)
+        ranges = np.zeros(size)
+        bear_x = np.zeros(size)
+        bear_y = np.zeros(size)
+        count = sense_neighbours(i, px, py, cos_h, sin_h, d2, sensor_range, n, range_noise, bearing_noise,
+                                 seed, step, order, ranges, bear_x, bear_y)
+        gx, gy = goal_vector(px[i], py[i], cos_h[i], sin_h[i], goal[0], goal[1])
+        out.append((order[:count], ranges[:count], bear_x[:count], bear_y[:count], gx, gy))
+    return out

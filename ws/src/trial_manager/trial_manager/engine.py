@@ -20,7 +20,7 @@ from numba import njit, prange
 
 from ld_flocking.law import CONTROLLER_BOIDS, CONTROLLERS, FRONT_SECTOR, ld_step, odometry_delta
 from ld_flocking.params import PARAM_BOUNDS, LDParams
-from swarm_sim.geometry import build_proximity_grid, sample_start_poses, segments_to_boxes
+from swarm_sim.geometry import START_CLEARANCE, build_proximity_grid, sample_start_poses, segments_to_boxes
 from swarm_sim.kinematics import drive_step
 from swarm_sim.sensors import cast_ir, goal_vector, pairwise_d2, sense_neighbours
 from swarm_sim.world import RobotModel, World, load_robot, load_world
@@ -28,7 +28,6 @@ from swarm_sim.world import RobotModel, World, load_robot, load_world
 from .task import TaskConfig, draw_failures, in_area, mean_success_path, mean_working_distance, trial_cost
 
 SENSOR_RANGE = PARAM_BOUNDS["M"][1]  # m: the emulated range/bearing sensor's physical reach
-START_CLEARANCE = 0.02  # m: minimum gap between robots at the start
 MAX_TIMEOUT = 36000.0  # s
 
 # Columns of the per-trial result row.

@@ -1,0 +1,25 @@
+"""Physics backends of the simulator, chosen by name (``make_backend("batch" | "pybullet", ...)``).
+
+Every backend has the same small interface (see ``base.PhysicsBackend``): reset to poses, mark
+robots failed (failed robots are immovable), advance one sensory cycle at given wheel speeds,
+report ground-truth poses and IR readings. Range/bearing and goal bearing are emulated from the
+poses by ``swarm_sim.sensors`` for every backend, exactly as the overhead tracker does.
+"""
+from __future__ import annotations
+
+from .base import PhysicsBackend
+
+BACKENDS = ("batch", "pybullet")
+
+
+def make_backend(name: str, world, robot, dt: float) -> PhysicsBackend:
+    """Build the backend called ``name`` for a world and robot model."""
+    if name == "batch":
+        from .batch import BatchBackend
+
+        return BatchBackend(world, robot, dt)
+    if name == "pybullet":
+        from .pybullet_backend import PybulletBackend
+
+        return PybulletBackend(world, robot, dt)
+    raise ValueError(f"unknown physics backend '{name}' (known: {', '.join(BACKENDS)})")
