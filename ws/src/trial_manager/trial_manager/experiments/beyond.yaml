@@ -7,7 +7,8 @@ description: LD vs centring vs boids, racing vs TPE vs random search, at equal t
 seed: 20070411
 runs: 10
 timeout: 600.0
-optimizer: {cycles: 10, eta: 0.05, gamma: 0.05, epsilon: 10, max_iterations: 60, eval_trials: 30}
+optimizer: {cycles: 10, eta: 0.05, gamma: 0.05, epsilon: 10, max_iterations: 30, eval_trials: 30}  # as paper.yaml
+runner: {lookahead: 8}
 controllers: [ld, centring, boids]   # conditions are named Obs1NF, Obs1NF-centring, Obs1NF-boids, ...
 conditions:
   - {name: Obs1NF, world: obs1, theta: 0.0}

@@ -13,7 +13,12 @@ optimizer:
   eta: 0.05               # margin: stop racing once the rest are within 5 % of the best
   gamma: 0.05             # significance of the Tukey HSD critical difference
   epsilon: 10             # iterations before the first elimination test (tests once j > epsilon)
-  max_iterations: 60      # iteration cap for ties (not in the paper); reported when hit
+  # Iteration cap for ties (not in the paper); a capped race picks the best mean and is reported.
+  # With this cost the eta rule only stops a race once D < eta*|P_max| (~0.14 for C ~ 2.8), which
+  # at the observed within-point std (~1.3, heavy-tailed by timeouts) needs ~1500 iterations, so
+  # races between near-equivalent points end at the cap. 30 (= 3 x epsilon) halves a run's trials
+  # against 60 (~15k instead of ~27k) for the same final cost within noise (measured, Obs1NF run 0).
+  max_iterations: 30
   eval_trials: 30         # trials of the per-cycle evaluation
 
 # theta: failure probability per robot per failure period (1 s). "F" = the F condition's
@@ -23,6 +28,10 @@ conditions:
   - {name: Obs1F,  world: obs1, theta: F}
   - {name: Obs2NF, world: obs2, theta: 0.0}
   - {name: Obs2F,  world: obs2, theta: F}
+
+# Results do not depend on these; they only shape the batches. lookahead 8: after epsilon, ask 8
+# race iterations at once (speculative; ~3 % wasted trials) so a lone run still fills the engine.
+runner: {lookahead: 8, chunk_size: 2048}
 
 # Design grids: ld_flocking.params.DEFAULT_GRIDS (linear within PARAM_BOUNDS; N = 0..9).
 # Override one parameter with a list or a linear {min, max, points}, e.g.

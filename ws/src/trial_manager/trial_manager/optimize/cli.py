@@ -1,8 +1,9 @@
 """``flock optimize`` and ``flock report``: argparse sub-commands, plus ``bench_optimize()``.
 
 ``register(subparsers)`` adds both sub-commands to the ``flock`` parser; each sets
-``args.func`` to a handler returning an exit status. User errors (bad experiment file, bad
-option, incompatible results database) print one line and exit with status 2.
+``args.func`` to a handler returning an exit status (``sys.exit(args.func(args))``). User errors
+(bad experiment file, bad option, incompatible results database) print one line on stderr and
+return status 2, never a traceback.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pathlib import Path
 from typing import List, Optional, Sequence
 
 __all__ = ["register", "main", "bench_optimize", "cmd_optimize", "cmd_report"]
+
 
 def _user_errors() -> tuple:
     from .backends import BackendError
@@ -80,7 +82,27 @@ def register(subparsers: "argparse._SubParsersAction") -> None:
 
 
 def cmd_optimize(args: argparse.Namespace) -> int:
-    """Handler of ``flock optimize``."""
+    """Handler of ``flock optimize``: user errors print one line and return 2."""
+    return _guard("optimize", _optimize, args)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """Handler of ``flock report``: user errors print one line and return 2."""
+    return _guard("report", _report, args)
+
+
+def _guard(name: str, fn, args: argparse.Namespace) -> int:
+    try:
+        return int(fn(args) or 0)
+    except _user_errors() as err:
+        print(f"flock {name}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"flock {name}: interrupted (finished trials are stored; the same command resumes)", file=sys.stderr)
+        return 130
+
+
+def _optimize(args: argparse.Namespace) -> int:
     from .backends import load_evaluator, make_backend
     from .experiment import load_experiment, select
     from .progress import make_progress
@@ -118,8 +140,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_report(args: argparse.Namespace) -> int:
-    """Handler of ``flock report``."""
+def _report(args: argparse.Namespace) -> int:
     from .report import write_report
 
     out = args.out or (str(Path(args.db).with_suffix("")) + "-report")
@@ -134,25 +155,13 @@ def _usage(msg: str) -> Exception:
     return ExperimentError(msg)
 
 
-def run_command(args: argparse.Namespace) -> int:
-    """Call ``args.func``; user errors become one line on stderr and status 2."""
-    try:
-        return int(args.func(args) or 0)
-    except _user_errors() as err:
-        print(f"flock {getattr(args, 'command', '')}: error: {err}".replace("flock : ", "flock: "), file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("flock: interrupted (finished trials are stored; run the same command to resume)", file=sys.stderr)
-        return 130
-
-
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Stand-alone entry (``python -m trial_manager.optimize``) with the two sub-commands."""
     parser = argparse.ArgumentParser(prog="flock", description="Off-line optimiser of the LD flocking parameters.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     register(sub)
     args = parser.parse_args(argv)
-    return run_command(args)
+    return int(args.func(args))
 
 
 def bench_optimize(experiment: str = "paper", condition: Optional[str] = None, workers: int = 1,

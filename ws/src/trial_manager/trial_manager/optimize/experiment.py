@@ -294,6 +294,18 @@ def _theta(value: Any, source: str, where: str) -> float:
     return number
 
 
+def _check_specs(conditions: Sequence[Condition], timeout: float, source: str) -> None:
+    """Build one engine TrialSpec per condition, so engine-side limits fail here, not mid-run."""
+    from ld_flocking.params import LDParams
+    from trial_manager.engine import TrialSpec
+
+    for c in conditions:
+        try:
+            TrialSpec(params=LDParams.default(), theta=c.theta, seed=0, timeout=timeout, controller=c.controller)
+        except ValueError as err:
+            raise _fail(source, f"condition {c.name}", f"the batch engine rejects its trials: {err}") from None
+
+
 # --------------------------------------------------------------------------- the loader
 
 
@@ -369,6 +381,7 @@ def experiment_from_dict(
                 continue
             full = c.name if ctrl == "ld" else f"{c.name}-{ctrl}"
             conditions.append(Condition(full, c.world, c.theta, c.controller or ctrl, c.name))
+    _check_specs(conditions, timeout, source)
     names = [c.name for c in conditions]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
