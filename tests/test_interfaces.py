@@ -63,7 +63,8 @@ def test_message_fields():
     from flocking_interfaces import msg
 
     assert _fields(msg.RangeBearingArray) == {
-        "header": "std_msgs/Header", "range": "sequence<double>", "bearing": "sequence<double>"}
+        "header": "std_msgs/Header", "range": "sequence<double>", "bearing": "sequence<double>",
+        "cycle": "uint32"}
     assert _fields(msg.GoalBearing) == {"header": "std_msgs/Header", "bearing": "double"}
     assert _fields(msg.WheelSpeeds) == {
         "header": "std_msgs/Header", "left": "double", "right": "double"}
@@ -97,7 +98,7 @@ def test_action_and_service_fields():
     assert _fields(RunTrial.Feedback) == {
         "sim_time": "double", "robots_in_goal": "uint32", "failures": "uint32",
         "working": "uint32"}
-    assert _fields(Reposition.Request) == {"seed": "int64"}
+    assert _fields(Reposition.Request) == {"seed": "int64", "world": "string"}
     assert _fields(Reposition.Response) == {
         "success": "boolean", "message": "string", "poses": "geometry_msgs/PoseArray"}
     assert _fields(InjectFailure.Request) == {"robot_id": "uint32"}

@@ -16,6 +16,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RobotOutcome.msg"
   "msg/FailureEvent.msg"
   "msg/TrialStatus.msg"
+  "msg/SimCycle.msg"
+  "msg/CycleGo.msg"
   "srv/Reposition.srv"
   "srv/InjectFailure.srv"
   "srv/SetFailureRate.srv"

@@ -8,3 +8,6 @@ std_msgs/Header header
 float64[] range
 # Bearing of each neighbour (rad), robot frame (x forward, y left), CCW positive, in (-pi, pi].
 float64[] bearing
+# Sensory cycle index since the start of the current trial (count; 0 = the trial's first cycle:
+# an LD node resets its controller state, and clears a failure, when it sees cycle 0).
+uint32 cycle

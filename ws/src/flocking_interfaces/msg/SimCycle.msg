@@ -1,0 +1,13 @@
+# Lockstep tick, simulator -> trial manager: the simulator finished one sensory cycle.
+# header.stamp: simulated time after the cycle's motion (the start of the next cycle).
+std_msgs/Header header
+
+# Cycles completed since the trial's reset (count; the poses below are after cycle `cycle - 1`).
+uint32 cycle
+# Ground-truth poses after the motion, one per robot in robot_id order (world frame):
+# x (m), y (m), heading (rad, CCW from +x).
+float64[] x
+float64[] y
+float64[] heading
+# Robots the watchdog stopped during this cycle (their commands did not arrive in time).
+uint32[] stopped
