@@ -34,7 +34,7 @@ FRONT_SECTOR = math.radians(30.0)  # rad: IR sensors this close to straight ahea
 I_V, I_N, I_C, I_M, I_K0, I_K1, I_K2, I_P = range(8)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def vector_angle(x: float, y: float) -> float:
     """Direction (rad, (-pi, pi]) of a vector; 0 for the zero vector."""
     if x == 0.0 and y == 0.0:
@@ -42,14 +42,14 @@ def vector_angle(x: float, y: float) -> float:
     return math.atan2(y, x)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def wrap_angle(angle: float) -> float:
     """Wrap an angle (rad) to (-pi, pi]."""
     wrapped = angle - 2.0 * math.pi * math.floor((angle + math.pi) / (2.0 * math.pi))
     return math.pi if wrapped <= -math.pi else wrapped
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def odometry_delta(x0: float, y0: float, h0: float, x1: float, y1: float, h1: float) -> tuple[float, float, float]:
     """Odometry between two poses (world frame): heading change dh (rad, wrapped) and the displacement
     e expressed in the robot frame rotated by dh/2 from the first pose (midpoint approximation)."""
@@ -62,7 +62,7 @@ def odometry_delta(x0: float, y0: float, h0: float, x1: float, y1: float, h1: fl
     return dh, c * wx + s * wy, -s * wx + c * wy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ld_step(params: np.ndarray, count: int, ranges: np.ndarray, bear_x: np.ndarray, bear_y: np.ndarray,
             head_x: np.ndarray, head_y: np.ndarray, goal_x: float, goal_y: float,
             has_prev: bool, prev_x: float, prev_y: float, dh: float, ex: float, ey: float,
@@ -143,7 +143,7 @@ def ld_step(params: np.ndarray, count: int, ranges: np.ndarray, bear_x: np.ndarr
     return left, right, com_x, com_y
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ld_step_batch(params: np.ndarray, counts: np.ndarray, ranges: np.ndarray, bear_x: np.ndarray,
                   bear_y: np.ndarray, head_x: np.ndarray, head_y: np.ndarray, goal: np.ndarray,
                   has_prev: np.ndarray, com_prev: np.ndarray, odometry: np.ndarray, ir: np.ndarray,

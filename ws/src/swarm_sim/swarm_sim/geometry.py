@@ -24,7 +24,7 @@ WALL_BIT = 62
 ALL_OBSTACLES = -1  # a mask with every bit set
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def obstacle_bit(index: int) -> int:
     """Mask bit of obstacle ``index`` (cylinders first, then boxes); shared bits past 61."""
     return 1 << min(index, 61)
@@ -51,7 +51,7 @@ def build_proximity_grid(side: float, cylinders: np.ndarray, boxes: np.ndarray, 
     return grid
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def grid_mask(grid: np.ndarray, x: float, y: float) -> int:
     """The obstacle mask of the cell containing (x, y); every bit outside the arena."""
     ix = int(math.floor(x / GRID_CELL))
@@ -70,7 +70,7 @@ def segments_to_boxes(segments: np.ndarray) -> np.ndarray:
     return boxes
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def ray_circle(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float, radius: float) -> float:
     """Distance along the unit ray (o, d) to a circle; 0 if o is inside; inf on a miss."""
     fx = ox - cx
@@ -87,7 +87,7 @@ def ray_circle(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float,
     return -b - math.sqrt(disc)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def ray_box(ox: float, oy: float, dx: float, dy: float, box: np.ndarray) -> float:
     """Distance along the unit ray (o, d) to an oriented box (slab test); 0 inside; inf on a miss."""
     rx = ox - box[0]
@@ -117,7 +117,7 @@ def ray_box(ox: float, oy: float, dx: float, dy: float, box: np.ndarray) -> floa
     return max(t_near, 0.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def ray_walls(ox: float, oy: float, dx: float, dy: float, side: float) -> float:
     """Distance along the unit ray (o, d), starting inside the arena, to its walls."""
     t = INF
@@ -132,7 +132,7 @@ def ray_walls(ox: float, oy: float, dx: float, dy: float, side: float) -> float:
     return max(t, 0.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def box_closest_point(px: float, py: float, box: np.ndarray) -> tuple[float, float]:
     """The point of an oriented box nearest to (px, py), in world coordinates."""
     rx = px - box[0]
@@ -142,7 +142,7 @@ def box_closest_point(px: float, py: float, box: np.ndarray) -> tuple[float, flo
     return box[0] + a * box[2] - b * box[3], box[1] + a * box[3] + b * box[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def push_out_of_obstacles(x: float, y: float, radius: float, side: float, cylinders: np.ndarray,
                           boxes: np.ndarray, grid: np.ndarray) -> tuple[float, float]:
     """Move a disc centre the least distance so that it overlaps no wall, cylinder or box.
@@ -192,7 +192,7 @@ def push_out_of_obstacles(x: float, y: float, radius: float, side: float, cylind
     return x, y
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def resolve_contacts(px: np.ndarray, py: np.ndarray, movable: np.ndarray, radius: float, side: float,
                      cylinders: np.ndarray, boxes: np.ndarray, grid: np.ndarray, iterations: int) -> None:
     """Separate overlapping discs in place: robots from obstacles and walls, then from each other.
@@ -239,7 +239,7 @@ def resolve_contacts(px: np.ndarray, py: np.ndarray, movable: np.ndarray, radius
                 pushed[i] = False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sample_start_poses(seed: int, area: np.ndarray, n: int, radius: float, clearance: float,
                        px: np.ndarray, py: np.ndarray, heading: np.ndarray) -> bool:
     """Random non-overlapping positions and random headings inside ``area`` (x0, y0, x1, y1).

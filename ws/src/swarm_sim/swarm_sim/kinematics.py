@@ -13,7 +13,7 @@ from .geometry import resolve_contacts
 CONTACT_ITERATIONS = 4
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def drive_step(px: np.ndarray, py: np.ndarray, heading: np.ndarray, left: np.ndarray, right: np.ndarray,
                movable: np.ndarray, wheel_base: float, radius: float, side: float,
                cylinders: np.ndarray, boxes: np.ndarray, contact_grid: np.ndarray, dt: float) -> None:

@@ -21,7 +21,7 @@ STREAM_RANGE_NOISE = 3
 STREAM_BEARING_NOISE = 4
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _splitmix(value: np.uint64) -> np.uint64:
     z = value + _GOLDEN
     z = (z ^ (z >> np.uint64(30))) * _MIX1
@@ -29,7 +29,7 @@ def _splitmix(value: np.uint64) -> np.uint64:
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def uniform(seed: int, stream: int, counter: int) -> float:
     """A uniform draw in [0, 1) for (seed, stream, counter)."""
     state = _splitmix(np.uint64(seed))
@@ -38,7 +38,7 @@ def uniform(seed: int, stream: int, counter: int) -> float:
     return float(state >> np.uint64(11)) * _TO_UNIT
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def normal(seed: int, stream: int, counter: int) -> float:
     """A standard normal draw for (seed, stream, counter) by Box-Muller."""
     u1 = uniform(seed, stream, 2 * counter)

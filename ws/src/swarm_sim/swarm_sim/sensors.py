@@ -20,7 +20,7 @@ from .rng import STREAM_BEARING_NOISE, STREAM_RANGE_NOISE, normal
 MAX_ROBOTS = 1024  # noise counters are laid out per (step, robot, slot) with this stride
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pairwise_d2(px: np.ndarray, py: np.ndarray, d2: np.ndarray) -> None:
     """Squared distances between all robot centres (m^2), written into the (n, n) array ``d2``."""
     n = px.shape[0]
@@ -34,7 +34,7 @@ def pairwise_d2(px: np.ndarray, py: np.ndarray, d2: np.ndarray) -> None:
             d2[j, i] = value
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sense_neighbours(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray,
                      d2: np.ndarray, sensor_range: float, limit: int,
                      range_noise: float, bearing_noise: float, seed: int, step: int,
@@ -83,7 +83,7 @@ def sense_neighbours(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, 
     return count
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def goal_vector(x: float, y: float, c: float, s: float, goal_x: float, goal_y: float) -> tuple[float, float]:
     """Unit vector (robot frame) towards the goal point; (0, 0) when standing on it."""
     wx = goal_x - x
@@ -94,7 +94,7 @@ def goal_vector(x: float, y: float, c: float, s: float, goal_x: float, goal_y: f
     return (c * wx + s * wy) / d, (-s * wx + c * wy) / d
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def cast_ir(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray, d2: np.ndarray,
             radius: float, ir_cos: np.ndarray, ir_sin: np.ndarray, cast_range: float,
             min_range: float, max_range: float, side: float,

@@ -91,7 +91,7 @@ class TrialResult:
     trajectory: Trajectory | None = None
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, controller: int,
                    range_noise: float, bearing_noise: float, n: int,
                    side: float, start_area: np.ndarray, goal_area: np.ndarray, goal_x: float, goal_y: float,
@@ -218,7 +218,7 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
     result[6] = step
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def _run_batch(params: np.ndarray, theta: np.ndarray, seeds: np.ndarray, max_steps: np.ndarray,
                controller: np.ndarray, noise: np.ndarray, record_slot: np.ndarray, trajectories: np.ndarray,
                n: int, side: float, start_area: np.ndarray, goal_area: np.ndarray, goal_x: float, goal_y: float,

@@ -54,7 +54,7 @@ class TaskConfig:
 F_DEFAULT_THETA = 0.005  # failure probability per robot per 1 s period in the F condition: ~2-3 failures per typical trial
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def draw_failures(seed: int, period: int, theta: float, failed: np.ndarray, cap: int) -> int:
     """Fail working robots at random for failure period ``period``; returns how many failed now."""
     already = 0
@@ -73,13 +73,13 @@ def draw_failures(seed: int, period: int, theta: float, failed: np.ndarray, cap:
     return new
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def in_area(x: float, y: float, area: np.ndarray) -> bool:
     """Whether a point lies inside an axis-aligned area (x0, y0, x1, y1)."""
     return area[0] <= x <= area[2] and area[1] <= y <= area[3]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mean_working_distance(d2: np.ndarray, failed: np.ndarray) -> float:
     """Mean distance (m) over all pairs of working robots; 0 with fewer than two."""
     n = failed.shape[0]
@@ -95,7 +95,7 @@ def mean_working_distance(d2: np.ndarray, failed: np.ndarray) -> float:
     return total / pairs if pairs > 0 else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mean_success_path(path_length: np.ndarray, entered: np.ndarray) -> float:
     """D: mean path length (m) of the robots that entered B, or of all robots if none did."""
     total = 0.0
@@ -109,7 +109,7 @@ def mean_success_path(path_length: np.ndarray, entered: np.ndarray) -> float:
     return total / count
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def trial_cost(t: float, d: float, spread: float, weights: np.ndarray) -> float:
     """C = alpha*T + beta*D + gamma*I (eq. 1)."""
     return weights[0] * t + weights[1] * d + weights[2] * spread
