@@ -48,23 +48,26 @@ def sense_neighbours(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, 
     range2 = sensor_range * sensor_range
     count = 0
     for j in range(n):
-        if j == i or d2[i, j] > range2:
+        dj = d2[i, j]
+        if j == i or dj > range2:
             continue
-        # insertion sort by squared distance, keeping at most `limit` entries
+        # insertion sort by squared distance (kept in `ranges` meanwhile), at most `limit` entries
         slot = count
-        while slot > 0 and d2[i, order[slot - 1]] > d2[i, j]:
+        while slot > 0 and ranges[slot - 1] > dj:
             if slot < limit:
                 order[slot] = order[slot - 1]
+                ranges[slot] = ranges[slot - 1]
             slot -= 1
         if slot < limit:
             order[slot] = j
+            ranges[slot] = dj
         if count < limit:
             count += 1
     c = cos_h[i]
     s = sin_h[i]
     for slot in range(count):
         j = order[slot]
-        r = math.sqrt(d2[i, j])
+        r = math.sqrt(ranges[slot])
         wx = px[j] - px[i]
         wy = py[j] - py[i]
         bx = (c * wx + s * wy) / r

@@ -83,15 +83,17 @@ def in_area(x: float, y: float, area: np.ndarray) -> bool:
 def mean_working_distance(d2: np.ndarray, failed: np.ndarray) -> float:
     """Mean distance (m) over all pairs of working robots; 0 with fewer than two."""
     n = failed.shape[0]
+    working = 0
     total = 0.0
-    pairs = 0
     for i in range(n):
         if failed[i]:
             continue
+        working += 1
+        row = 0.0
         for j in range(i + 1, n):
-            if not failed[j]:
-                total += math.sqrt(d2[i, j])
-                pairs += 1
+            row += math.sqrt(d2[i, j]) * (0.0 if failed[j] else 1.0)  # branch-free: vectorises
+        total += row
+    pairs = working * (working - 1) // 2
     return total / pairs if pairs > 0 else 0.0
 
 
