@@ -1,7 +1,7 @@
-"""The optimise command end to end: killed with SIGKILL part-way and resumed with the same command,
-it loses no finished trial, repeats none and ends with the same result as an uninterrupted run
-(real batch engine on smoke.yaml, and the synthetic objective through --evaluator); user errors
-are one line and exit status 2."""
+"""The optimise command end to end on the batch engine (smoke.yaml): killed with SIGKILL part-way and
+resumed with the same command, it loses no finished trial, repeats none and ends with the same
+result as an uninterrupted run; worker processes and batching change nothing; user errors are one
+line and exit status 2."""
 import os
 import signal
 import sqlite3
@@ -58,13 +58,26 @@ def kill_part_way(cmd, db, at_rows, limit_s=120.0):
     return proc.returncode
 
 
-def check_kill_and_resume(tmp_path, extra, at_rows):
-    ref, cut = tmp_path / "ref.sqlite", tmp_path / "cut.sqlite"
-    out = subprocess.run(optimize(ref, *extra), env=env(), capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr
-    ref_trials, ref_runs, _ = snapshot(ref, "smoke")
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """smoke.yaml run to the end, uninterrupted, in this process on the batch engine."""
+    pytest.importorskip("trial_manager.engine")
+    from trial_manager.optimize.backends import InlineBackend, engine_evaluate
+    from trial_manager.optimize.experiment import load_experiment
+    from trial_manager.optimize.runner import run_experiment
+
+    db = tmp_path_factory.mktemp("ref") / "ref.sqlite"
+    run_experiment(load_experiment("smoke"), str(db), InlineBackend(engine_evaluate), chunk_size=4096)
+    return snapshot(db, "smoke")
+
+
+def test_kill_and_resume_with_the_batch_engine(tmp_path, reference):
+    """SIGKILL part-way through ``optimize --experiment smoke``, then the same command again."""
+    ref_trials, ref_runs, _ = reference
     assert all(r["done"] for r in ref_runs.values())
-    rc = kill_part_way(optimize(cut, *extra), cut, at_rows)
+    cut = tmp_path / "cut.sqlite"
+    extra = ["--chunk-size", "24"]
+    rc = kill_part_way(optimize(cut, *extra), cut, len(ref_trials) // 3)
     assert rc == -signal.SIGKILL, f"the run ended (rc {rc}) before it could be killed"
     stored = rows(cut)
     assert 0 < stored < len(ref_trials)
@@ -78,29 +91,40 @@ def check_kill_and_resume(tmp_path, extra, at_rows):
     assert sessions[0]["trials_evaluated"] + sessions[1]["trials_evaluated"] == len(ref_trials)  # none repeated
 
 
-def test_kill_and_resume_with_the_synthetic_evaluator(tmp_path):
-    check_kill_and_resume(tmp_path, ["--evaluator", "test_optimize_synthetic:slow_evaluate", "--chunk-size", "16"], 150)
+def test_batching_and_workers_do_not_change_results_on_the_batch_engine(tmp_path, reference):
+    from trial_manager.optimize.backends import ProcessBackend, engine_evaluate
+    from trial_manager.optimize.experiment import load_experiment
+    from trial_manager.optimize.runner import run_experiment
+
+    ref_trials, ref_runs, _ = reference
+    pool = ProcessBackend(engine_evaluate, 2)
+    try:  # small chunks, two worker processes, speculative race iterations
+        run_experiment(load_experiment("smoke"), str(tmp_path / "b.sqlite"), pool, chunk_size=5, lookahead=3)
+    finally:
+        pool.close()
+    trials, runs, _ = snapshot(tmp_path / "b.sqlite", "smoke")
+    assert runs == ref_runs
+    assert set(ref_trials) <= set(trials) and all(trials[k] == v for k, v in ref_trials.items())
 
 
-def test_kill_and_resume_with_the_batch_engine(tmp_path):
-    pytest.importorskip("trial_manager.engine")
-    check_kill_and_resume(tmp_path, ["--chunk-size", "24"], 250)
+def test_user_errors_are_one_line_with_status_2(tmp_path, capsys):
+    from trial_manager.optimize.cli import main
 
-
-def test_user_errors_are_one_line_with_status_2(tmp_path):
+    db = str(tmp_path / "x.sqlite")
     cases = [
-        (["optimize", "--experiment", "nope", "--db", str(tmp_path / "x.sqlite")], "no experiment 'nope'"),
-        (["optimize", "--experiment", "smoke", "--conditions", "Mars", "--db", str(tmp_path / "x.sqlite")], "no condition 'Mars'"),
-        (["optimize", "--experiment", "smoke", "--runs", "9", "--db", str(tmp_path / "x.sqlite")], "--runs must lie in"),
-        (["optimize", "--experiment", "smoke", "--evaluator", "nomodule", "--db", str(tmp_path / "x.sqlite")], "--evaluator"),
+        (["optimize", "--experiment", "nope", "--db", db], "no experiment 'nope'"),
+        (["optimize", "--experiment", "smoke", "--conditions", "Mars", "--db", db], "no condition 'Mars'"),
+        (["optimize", "--experiment", "smoke", "--runs", "9", "--db", db], "--runs must lie in"),
+        (["optimize", "--experiment", "smoke", "--workers", "0", "--db", db], "--workers must be >= 1"),
+        (["optimize", "--experiment", "smoke", "--evaluator", "nomodule", "--db", db], "--evaluator"),
         (["report", str(tmp_path / "missing.sqlite")], "no results database"),
     ]
     for argv, needle in cases:
-        out = subprocess.run([sys.executable, "-m", "trial_manager.optimize", *argv], env=env(),
-                             capture_output=True, text=True, timeout=120)
-        assert out.returncode == 2, (argv, out.stderr)
-        lines = out.stderr.strip().splitlines()
-        assert len(lines) == 1 and needle in lines[0] and "Traceback" not in out.stderr, out.stderr
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and needle in lines[0] and lines[0].startswith("flock "), err
+    assert not (tmp_path / "x.sqlite").exists()
     out = subprocess.run([sys.executable, "-m", "trial_manager.optimize", "optimize", "--help"], env=env(),
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "--workers" in out.stdout and "--ray" in out.stdout and "resume" in out.stdout
@@ -118,3 +142,17 @@ def test_register_adds_both_subcommands():
     assert (args.experiment, args.workers, args.ray, args.runs, args.conditions) == ("paper", 3, "auto", 2, ["Obs1F", "Obs2F"])
     args = parser.parse_args(["report", "results/paper.sqlite", "--out", "rep"])
     assert args.db == "results/paper.sqlite" and args.out == "rep" and callable(args.func)
+
+
+def test_evaluator_plug_in_and_report_command(tmp_path, capsys):
+    from trial_manager.optimize.cli import main
+
+    db = tmp_path / "s.sqlite"
+    argv = ["optimize", "--experiment", "smoke", "--db", str(db), "--evaluator", "test_optimize_synthetic:evaluate",
+            "--runs", "1"]
+    assert main(argv) == 0
+    assert "trials evaluated, 0 replayed" in capsys.readouterr().out
+    assert main(argv) == 0  # the same command again: everything replayed, nothing evaluated
+    assert " 0 trials evaluated" in capsys.readouterr().out
+    assert main(["report", str(db), "--out", str(tmp_path / "rep")]) == 0
+    assert (tmp_path / "rep" / "report.md").is_file() and (tmp_path / "rep" / "fig5_performance.png").is_file()

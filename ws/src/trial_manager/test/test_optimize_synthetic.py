@@ -8,7 +8,6 @@ the same result, whatever the batch. Importable by worker processes, Ray workers
 from __future__ import annotations
 
 import os
-import time
 from typing import List, NamedTuple
 
 import numpy as np
@@ -45,12 +44,6 @@ def cost_of(spec) -> SyntheticResult:
 def evaluate(world_name: str, specs) -> List[SyntheticResult]:
     off = WORLD_OFFSET.get(os.path.basename(world_name).split(".")[0], 0.0)
     return [r._replace(C=r.C + off) for r in map(cost_of, specs)]
-
-
-def slow_evaluate(world_name: str, specs) -> List[SyntheticResult]:
-    """Like ``evaluate`` but 2 ms a trial, so a test can kill a run part-way."""
-    time.sleep(0.002 * len(specs))
-    return evaluate(world_name, specs)
 
 
 def test_synthetic_is_deterministic_and_batch_independent():
