@@ -84,10 +84,8 @@ def ld_step(params: np.ndarray, count: int, ranges: np.ndarray, bear_x: np.ndarr
     used = 0
     limit = int(n_max)
     for k in range(count):
-        if used >= limit:
-            break
         r = ranges[k]
-        if r > max_range:
+        if r > max_range or used >= limit:  # no early exit: this loop shape compiles ~2x faster
             continue
         weight = (r - cushion) / n_max
         com_x += weight * bear_x[k]

@@ -88,30 +88,27 @@ def ray_circle(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float,
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _slab(origin: float, direction: float, half: float, t_near: float, t_far: float) -> tuple[float, float]:
+    """Clip the ray parameter interval [t_near, t_far] to one slab |origin + t*direction| <= half."""
+    if abs(direction) < 1e-12:
+        if origin < -half or origin > half:
+            return INF, -INF
+        return t_near, t_far
+    t1 = (-half - origin) / direction
+    t2 = (half - origin) / direction
+    if t1 > t2:
+        t1, t2 = t2, t1
+    return max(t_near, t1), min(t_far, t2)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def ray_box(ox: float, oy: float, dx: float, dy: float, box: np.ndarray) -> float:
     """Distance along the unit ray (o, d) to an oriented box (slab test); 0 inside; inf on a miss."""
     rx = ox - box[0]
     ry = oy - box[1]
     # Ray in the box frame: a along the box axis, b across it.
-    oa = rx * box[2] + ry * box[3]
-    ob = -rx * box[3] + ry * box[2]
-    da = dx * box[2] + dy * box[3]
-    db = -dx * box[3] + dy * box[2]
-    t_near = -INF
-    t_far = INF
-    for origin, direction, half in ((oa, da, box[4]), (ob, db, box[5])):
-        if abs(direction) < 1e-12:
-            if origin < -half or origin > half:
-                return INF
-        else:
-            t1 = (-half - origin) / direction
-            t2 = (half - origin) / direction
-            if t1 > t2:
-                t1, t2 = t2, t1
-            if t1 > t_near:
-                t_near = t1
-            if t2 < t_far:
-                t_far = t2
+    t_near, t_far = _slab(rx * box[2] + ry * box[3], dx * box[2] + dy * box[3], box[4], -INF, INF)
+    t_near, t_far = _slab(-rx * box[3] + ry * box[2], -dx * box[3] + dy * box[2], box[5], t_near, t_far)
     if t_near > t_far or t_far < 0.0:
         return INF
     return max(t_near, 0.0)

@@ -116,36 +116,45 @@ def cast_ir(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np
     robot_reach2 = (2.0 * radius + cast_range) ** 2
     near_robot = False
     for j in range(px.shape[0]):
-        if j != i and d2[i, j] < robot_reach2:
-            near_robot = True
-            break
+        near_robot |= j != i and d2[i, j] < robot_reach2
     if mask == 0 and not near_robot:
         return
     c = cos_h[i]
     s = sin_h[i]
     n_cyl = cylinders.shape[0]
+    # Each candidate obstacle is culled once, then tested against every ray; out[] holds the best hits.
     for k in range(n_sensors):
-        dx = c * ir_cos[k] - s * ir_sin[k]
-        dy = s * ir_cos[k] + c * ir_sin[k]
-        ox = x + radius * dx
-        oy = y + radius * dy
-        best = INF
+        out[k] = INF
         if mask & (1 << WALL_BIT):
-            best = ray_walls(ox, oy, dx, dy, side)
-        if near_robot:
-            for j in range(px.shape[0]):
-                if j != i and d2[i, j] < robot_reach2:
-                    best = min(best, ray_circle(ox, oy, dx, dy, px[j], py[j], radius))
-        if mask != 0:
-            for q in range(n_cyl):
-                if mask & obstacle_bit(q):
-                    best = min(best, ray_circle(ox, oy, dx, dy, cylinders[q, 0], cylinders[q, 1], cylinders[q, 2]))
-            for b in range(boxes.shape[0]):
-                if mask & obstacle_bit(n_cyl + b):
-                    best = min(best, ray_box(ox, oy, dx, dy, boxes[b]))
-        if best <= cast_range:
-            out[k] = min(max(best, min_range), max_range)
+            dx, dy, ox, oy = _ray(x, y, c, s, radius, ir_cos[k], ir_sin[k])
+            out[k] = ray_walls(ox, oy, dx, dy, side)
+    if near_robot:
+        for j in range(px.shape[0]):
+            if j != i and d2[i, j] < robot_reach2:
+                for k in range(n_sensors):
+                    dx, dy, ox, oy = _ray(x, y, c, s, radius, ir_cos[k], ir_sin[k])
+                    out[k] = min(out[k], ray_circle(ox, oy, dx, dy, px[j], py[j], radius))
+    if mask != 0:
+        for q in range(n_cyl):
+            if mask & obstacle_bit(q):
+                for k in range(n_sensors):
+                    dx, dy, ox, oy = _ray(x, y, c, s, radius, ir_cos[k], ir_sin[k])
+                    out[k] = min(out[k], ray_circle(ox, oy, dx, dy, cylinders[q, 0], cylinders[q, 1], cylinders[q, 2]))
+        for b in range(boxes.shape[0]):
+            if mask & obstacle_bit(n_cyl + b):
+                for k in range(n_sensors):
+                    dx, dy, ox, oy = _ray(x, y, c, s, radius, ir_cos[k], ir_sin[k])
+                    out[k] = min(out[k], ray_box(ox, oy, dx, dy, boxes[b]))
+    for k in range(n_sensors):
+        out[k] = min(max(out[k], min_range), max_range) if out[k] <= cast_range else max_range
 
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _ray(x: float, y: float, c: float, s: float, radius: float, sensor_cos: float, sensor_sin: float) -> tuple[float, float, float, float]:
+    """World-frame direction and rim origin of an IR ray of a robot at (x, y) heading (c, s)."""
+    dx = c * sensor_cos - s * sensor_sin
+    dy = s * sensor_cos + c * sensor_sin
+    return dx, dy, x + radius * dx, y + radius * dy
 
 def emulate_range_bearing(poses: np.ndarray, sensor_range: float, goal: tuple[float, float],
                           range_noise: float = 0.0, bearing_noise: float = 0.0, seed: int = 0,
