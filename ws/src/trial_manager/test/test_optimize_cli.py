@@ -13,16 +13,20 @@ from pathlib import Path
 import pytest
 
 HERE = Path(__file__).resolve().parent
-SRC = HERE.parent.parent  # ws/src
 sys.path.insert(0, str(HERE))
 
 from test_optimize_runner import snapshot  # noqa: E402
 
 
 def env():
+    """The subprocess imports the very files this process imported: same import path order (numba
+    caches compiled code per source path, so another path to the same file may load other code)."""
+    import trial_manager
+
     e = dict(os.environ)
-    paths = [str(HERE), str(SRC / "trial_manager"), str(SRC / "ld_flocking"), str(SRC / "swarm_sim")]
-    e["PYTHONPATH"] = os.pathsep.join(paths + [e.get("PYTHONPATH", "")])
+    paths = [str(HERE), *e.get("PYTHONPATH", "").split(os.pathsep),
+             str(Path(trial_manager.__file__).parent.parent)]  # last resort, not resolved
+    e["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(p for p in paths if p))
     return e
 
 

@@ -205,3 +205,18 @@ def test_ray_backend_on_a_local_instance_gives_the_same_results(tmp_path):
     backend = RayBackend(synth.evaluate, "local", num_cpus=1)
     run(exp, tmp_path / "ray.sqlite", backend, chunk_size=32)
     assert snapshot(tmp_path / "ray.sqlite", "syn")[:2] == snapshot(tmp_path / "ref.sqlite", "syn")[:2]
+
+
+def test_sessions_record_the_simulation_code_and_warn_when_it_changed(tmp_path, monkeypatch, capsys):
+    import trial_manager.optimize.runner as runner_mod
+
+    exp = experiment(runs=1, conditions=[BASE["conditions"][0]])
+    db = tmp_path / "c.sqlite"
+    first = run(exp, db)
+    assert not first.code_changed
+    assert run(exp, db).stats.replayed > 0 and "warning" not in capsys.readouterr().err
+    monkeypatch.setattr(runner_mod, "code_fingerprint", lambda: "0123456789abcdef")
+    assert run(exp, db).code_changed
+    assert "other simulation code" in capsys.readouterr().err
+    codes = [s["code"] for s in snapshot(db, "syn")[2]]
+    assert codes[0] == codes[1] != codes[2] == "0123456789abcdef"

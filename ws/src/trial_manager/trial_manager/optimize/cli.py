@@ -39,14 +39,13 @@ def register(subparsers: "argparse._SubParsersAction") -> None:
             "experiment, on the batch engine. Every finished trial is stored in an SQLite database; "
             "running the same command again resumes a killed experiment without repeating a trial."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--experiment", default="paper", metavar="NAME|PATH",
-                   help="a shipped experiment (paper, smoke, beyond, ...) or a path to an experiment YAML")
+                   help="a shipped experiment (paper, smoke, beyond) or a path to an experiment YAML (default: paper)")
     p.add_argument("--db", default=None, metavar="PATH",
                    help="results database (default: results/<experiment name>.sqlite)")
     p.add_argument("--workers", type=int, default=1, metavar="K",
-                   help="local worker processes; 1 = in this process (the engine is multi-threaded)")
+                   help="local worker processes; 1 (default) = in this process, the engine being multi-threaded")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="run trials on Ray: a cluster address, 'auto' (join a running cluster or start a "
                         "local one) or 'local'")
@@ -73,7 +72,6 @@ def register(subparsers: "argparse._SubParsersAction") -> None:
             "result frequency curves of all 8 parameters (Figs. 6-7), pointwise one-way ANOVA between "
             "conditions, final parameter sets, controller and baseline comparisons, trials and wall time."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     r.add_argument("db", metavar="RESULTS_DB", help="results database written by 'flock optimize'")
     r.add_argument("--out", default=None, metavar="DIR", help="report folder (default: <RESULTS_DB without .sqlite>-report)")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -23,7 +24,32 @@ from .keys import ResultRow, TrialKey, TrialRequest
 from .optimizer import OptimisationRun, RacingRun
 from .store import ResultStore, StoreError
 
-__all__ = ["ExperimentRunner", "RunnerStats", "run_experiment"]
+__all__ = ["ExperimentRunner", "RunnerStats", "run_experiment", "code_fingerprint"]
+
+# Modules whose code determines a trial's result (hashed into each session's fingerprint).
+SIM_MODULES = (
+    "trial_manager.engine", "trial_manager.task", "ld_flocking.law", "ld_flocking.params",
+    "swarm_sim.world", "swarm_sim.geometry", "swarm_sim.sensors", "swarm_sim.kinematics", "swarm_sim.rng",
+)
+
+
+def code_fingerprint(modules: Sequence[str] = SIM_MODULES) -> str:
+    """SHA-256 (16 hex digits) of the source of the simulation modules (missing ones skipped)."""
+    import hashlib
+    import importlib.util
+
+    h = hashlib.sha256()
+    for name in modules:
+        try:
+            spec = importlib.util.find_spec(name)
+        except (ImportError, ValueError):
+            spec = None
+        if spec is None or not spec.origin or not os.path.isfile(spec.origin):
+            continue
+        h.update(name.encode())
+        with open(spec.origin, "rb") as fh:
+            h.update(fh.read())
+    return h.hexdigest()[:16]
 
 JobId = Tuple[str, int, str]  # (condition, run, method)
 
@@ -73,6 +99,7 @@ class ExperimentRunner:
         self.lookahead = int(lookahead or exp.lookahead)
         self.argv = list(argv)
         self.stats = RunnerStats()
+        self.code_changed = False  # set by run(): earlier sessions ran other simulation code
         self.jobs: Dict[JobId, OptimisationRun] = {}
         self._deferred: Dict[JobId, List[str]] = {}  # racing job -> baseline methods waiting on it
         self._written: Dict[JobId, int] = {}  # summary version last stored
@@ -113,7 +140,14 @@ class ExperimentRunner:
             self.backend = InlineBackend(engine_evaluate)
         exp, store = self.exp, self.store
         store.register_experiment(exp.name, exp.config_hash(), exp.yaml_text, exp.resolved())
-        session = store.start_session(exp.name, self.argv)
+        code = code_fingerprint()
+        earlier = {s["code"] for s in store.sessions(exp.name) if s.get("code")}
+        self.code_changed = bool(earlier - {code})
+        if self.code_changed:
+            print(f"flock optimize: warning: {store.path} holds trials of an earlier session that ran other "
+                  "simulation code (engine, task, law or world modules changed): resumed results mix code versions",
+                  file=sys.stderr)
+        session = store.start_session(exp.name, self.argv, code)
         stored = store.count_trials(exp.name, [c.name for c in self.conditions], self.n_runs)
         self.replaying = stored > 0
         self.stats = RunnerStats()

@@ -8,7 +8,7 @@ Tables:
   resumed experiment provably repeats none.
 - ``runs``: the latest JSON summary of each optimisation run (rewritten as it advances).
 - ``sessions``: one row per ``flock optimize`` invocation: start / last-seen / end wall time (Unix
-  seconds), trials evaluated and replayed.
+  seconds), trials evaluated and replayed, and a fingerprint of the simulation code it ran.
 """
 
 from __future__ import annotations
@@ -75,7 +75,8 @@ CREATE TABLE IF NOT EXISTS sessions (
     last_seen REAL NOT NULL,
     end REAL,
     trials_evaluated INTEGER NOT NULL DEFAULT 0,
-    trials_replayed INTEGER NOT NULL DEFAULT 0
+    trials_replayed INTEGER NOT NULL DEFAULT 0,
+    code TEXT
 );
 """
 
@@ -105,6 +106,9 @@ class ResultStore:
             self.conn.execute("PRAGMA journal_mode=WAL")
             self.conn.execute("PRAGMA synchronous=NORMAL")
             self.conn.executescript(_SCHEMA)
+            cols = {row[1] for row in self.conn.execute("PRAGMA table_info(sessions)")}
+            if "code" not in cols:  # stores created before sessions recorded the code fingerprint
+                self.conn.execute("ALTER TABLE sessions ADD COLUMN code TEXT")
             self.conn.commit()
         try:
             self.conn.execute("SELECT 1 FROM trials LIMIT 1")
@@ -230,12 +234,12 @@ class ResultStore:
             args.append(method)
         return [json.loads(s) for (s,) in self.conn.execute(sql + " ORDER BY method, condition, run", args)]
 
-    def start_session(self, experiment: str, argv: Sequence[str]) -> int:
-        """Open a session row; returns its id."""
+    def start_session(self, experiment: str, argv: Sequence[str], code: Optional[str] = None) -> int:
+        """Open a session row (``code``: fingerprint of the simulation code); returns its id."""
         now = time.time()
         cur = self.conn.execute(
-            "INSERT INTO sessions (experiment, argv, start, last_seen) VALUES (?, ?, ?, ?)",
-            (experiment, json.dumps(list(argv)), now, now),
+            "INSERT INTO sessions (experiment, argv, start, last_seen, code) VALUES (?, ?, ?, ?, ?)",
+            (experiment, json.dumps(list(argv)), now, now, code),
         )
         self.conn.commit()
         return int(cur.lastrowid)
