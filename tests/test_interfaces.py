@@ -64,8 +64,9 @@ def test_message_fields():
 
     assert _fields(msg.RangeBearingArray) == {
         "header": "std_msgs/Header", "range": "sequence<double>", "bearing": "sequence<double>",
-        "cycle": "uint32"}
-    assert _fields(msg.GoalBearing) == {"header": "std_msgs/Header", "bearing": "double"}
+        "cycle": "uint32", "bearing_x": "sequence<double>", "bearing_y": "sequence<double>"}
+    assert _fields(msg.GoalBearing) == {"header": "std_msgs/Header", "bearing": "double",
+                                        "has_vector": "boolean", "x": "double", "y": "double"}
     assert _fields(msg.WheelSpeeds) == {
         "header": "std_msgs/Header", "left": "double", "right": "double"}
     assert _fields(msg.IrReadings) == {

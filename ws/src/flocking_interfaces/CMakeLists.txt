@@ -18,6 +18,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TrialStatus.msg"
   "msg/SimCycle.msg"
   "msg/CycleGo.msg"
+  "msg/Odometry2D.msg"
   "srv/Reposition.srv"
   "srv/InjectFailure.srv"
   "srv/SetFailureRate.srv"

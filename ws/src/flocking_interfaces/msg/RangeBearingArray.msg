@@ -11,3 +11,9 @@ float64[] bearing
 # Sensory cycle index since the start of the current trial (count; 0 = the trial's first cycle:
 # an LD node resets its controller state, and clears a failure, when it sees cycle 0).
 uint32 cycle
+# The same bearings as unit vectors (x forward, y left), in the same order; empty when the source
+# measures angles only. When present an LD node uses them as they are: converting to angles and
+# back changes the last bits, which the flock's dynamics amplify, so a lockstep graph carries them
+# to stay bit-identical to the batch engine.
+float64[] bearing_x
+float64[] bearing_y

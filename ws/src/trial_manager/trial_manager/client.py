@@ -1,0 +1,234 @@
+"""``TrialClient``: run trials and call the trial manager's services from a script, without rclpy.
+
+    from trial_manager.client import TrialClient
+    with TrialClient() as client:
+        client.wait_ready()
+        outcome = client.run_trial(world="obs2", theta=0.01, seed=3)
+        print(outcome.C, outcome.completed)
+        client.set_ld_parameters(V=0.25, N=5)          # on every robot
+        client.inject_failure(2)                        # during a trial
+        client.set_failure_rate(0.02)
+
+Each call waits for its server, sends, and blocks (bounded by ``timeout``) until the answer comes.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.action import ActionClient
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from flocking_interfaces.action import RunTrial
+from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
+from ld_flocking.params import PARAM_NAMES, LDParams
+
+LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+MSG_FIELDS = dict(zip(PARAM_NAMES, ("v", "n", "c", "m", "k0", "k1", "k2", "p")))
+
+
+class TrialRejected(RuntimeError):
+    """The trial manager rejected a goal (the message says why) or aborted the trial."""
+
+
+@dataclass(frozen=True)
+class Reply:
+    """A service's answer: success flag and message."""
+
+    success: bool
+    message: str
+
+
+@dataclass(frozen=True)
+class TrialOutcome:
+    """A trial's result as the graph scored it: T (s), D (m), I (m), C, completion, failures."""
+
+    T: float
+    D: float
+    I: float
+    C: float
+    completed: bool
+    failures: int
+    robots: list[dict] = field(repr=False)
+    bag_path: str = ""
+    message: str = ""
+    wall_s: float = 0.0
+
+    @property
+    def failed_at(self) -> np.ndarray:
+        return np.array([r["failure_time"] if r["failed"] else np.nan for r in self.robots])
+
+    @property
+    def entered_at(self) -> np.ndarray:
+        return np.array([r["goal_time"] if r["reached_goal"] else np.nan for r in self.robots])
+
+
+class TrialClient:
+    """A small facade over the trial manager's action and services (its own rclpy context)."""
+
+    def __init__(self, timeout: float = 30.0) -> None:
+        self.timeout = timeout
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node("trial_client", context=self.context, enable_rosout=False)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.action = ActionClient(self.node, RunTrial, "/run_trial")
+        self.reposition_client = self.node.create_client(Reposition, "/reposition")
+        self.inject_client = self.node.create_client(InjectFailure, "/inject_failure")
+        self.rate_client = self.node.create_client(SetFailureRate, "/set_failure_rate")
+        self.param_clients: dict[int, Any] = {}
+        self.rejections: list[tuple[float, str]] = []
+        self.node.create_subscription(String, "/trial_manager/rejected",
+                                      lambda msg: self.rejections.append((time.monotonic(), msg.data)), LATCHED)
+
+    # ------------------------------------------------------------------ plumbing
+    def _spin_until(self, future, timeout: float | None) -> Any:
+        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        while not future.done():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError("no answer from the ROS graph in time")
+            self.executor.spin_once(timeout_sec=min(left, 0.1))
+        return future.result()
+
+    def _wait_service(self, client, timeout: float | None = None) -> None:
+        if not client.wait_for_service(timeout_sec=self.timeout if timeout is None else timeout):
+            raise TimeoutError(f"service {client.srv_name} is not available")
+
+    def _call(self, client, request, timeout: float | None = None):
+        self._wait_service(client, timeout)
+        return self._spin_until(client.call_async(request), timeout)
+
+    def _param_client(self, robot: int):
+        client = self.param_clients.get(robot)
+        if client is None:
+            client = self.param_clients[robot] = self.node.create_client(
+                SetParameters, f"/robot_{robot}/ld_node/set_parameters")
+        return client
+
+    def robots(self) -> list[int]:
+        """Ids of the LD nodes visible in the graph."""
+        ids = []
+        for name, namespace in self.node.get_node_names_and_namespaces():
+            if name == "ld_node" and namespace.startswith("/robot_") and namespace[7:].isdigit():
+                ids.append(int(namespace[7:]))
+        return sorted(ids)
+
+    def wait_ready(self, robots: int | None = None, timeout: float | None = None) -> None:
+        """Block until the trial manager, the simulator and ``robots`` LD nodes are up and connected."""
+        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        if not self.action.wait_for_server(timeout_sec=max(0.1, deadline - time.monotonic())):
+            raise TimeoutError("the trial manager's /run_trial action server is not available")
+        self._wait_service(self.reposition_client, max(0.1, deadline - time.monotonic()))
+        while True:
+            ids = self.robots()
+            want = robots if robots is not None else len(ids)
+            connected = want > 0 and all(
+                self.node.count_subscribers(f"/robot_{k}/range_bearing") >= 1
+                and self.node.count_publishers(f"/robot_{k}/range_bearing") >= 1
+                and self.node.count_publishers(f"/robot_{k}/cmd_wheels") >= 1
+                and self.node.count_subscribers(f"/robot_{k}/cmd_wheels") >= 2 for k in range(want))
+            if connected and self.node.count_publishers("/sim/cycle") >= 1 and self.node.count_subscribers("/sim/go") >= 1:
+                return
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"the graph is not complete: LD nodes seen {ids}, want {want}")
+            self.executor.spin_once(timeout_sec=0.1)
+
+    # ------------------------------------------------------------------ the API
+    def run_trial(self, world: str = "", theta: float = 0.0, seed: int = 1, timeout: float = 0.0,
+                  params: LDParams | Mapping[str, float] | None = None,
+                  feedback: Callable[[Any], None] | None = None, wall_timeout: float = 3600.0) -> TrialOutcome:
+        """Run one trial through the graph and return its outcome (raises TrialRejected)."""
+        goal = RunTrial.Goal(world=world, theta=float(theta), seed=int(seed), timeout=float(timeout))
+        if params is not None:
+            values = params.as_dict() if isinstance(params, LDParams) else dict(LDParams.default().as_dict(), **params)
+            goal.use_parameters = True
+            for name, value in values.items():
+                setattr(goal.parameters, MSG_FIELDS[name], float(value))
+        if not self.action.wait_for_server(timeout_sec=self.timeout):
+            raise TimeoutError("the trial manager's /run_trial action server is not available")
+        sent = time.monotonic()
+        handle = self._spin_until(self.action.send_goal_async(
+            goal, feedback_callback=(lambda msg: feedback(msg.feedback)) if feedback else None), None)
+        if not handle.accepted:
+            raise TrialRejected(f"goal rejected: {self._rejection_since(sent)}")
+        answer = self._spin_until(handle.get_result_async(), wall_timeout)
+        wall = time.monotonic() - sent
+        result = answer.result
+        if answer.status != 4:  # GoalStatus.STATUS_SUCCEEDED
+            raise TrialRejected(f"trial did not finish: {result.message or f'status {answer.status}'}")
+        robots = [{"robot_id": r.robot_id, "failed": r.failed, "failure_time": r.failure_time,
+                   "reached_goal": r.reached_goal, "goal_time": r.goal_time, "path_length": r.path_length}
+                  for r in result.robots]
+        return TrialOutcome(T=result.t, D=result.d, I=result.i, C=result.cost, completed=result.completed,
+                            failures=result.failures, robots=robots, bag_path=result.bag_path,
+                            message=result.message, wall_s=wall)
+
+    def _rejection_since(self, sent: float, wait: float = 2.0) -> str:
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline:
+            fresh = [text for stamp, text in self.rejections if stamp >= sent - 0.01]
+            if fresh:
+                return fresh[-1]
+            self.executor.spin_once(timeout_sec=0.05)
+        return "no reason received"
+
+    def reposition(self, seed: int, world: str = "") -> np.ndarray:
+        """Place every robot at random start poses in A; returns them as (n, 3) = (x, y, heading)."""
+        answer = self._call(self.reposition_client, Reposition.Request(seed=int(seed), world=world))
+        if not answer.success:
+            raise TrialRejected(answer.message)
+        return np.array([[p.position.x, p.position.y, 2.0 * math.atan2(p.orientation.z, p.orientation.w)]
+                         for p in answer.poses.poses])
+
+    def inject_failure(self, robot: int) -> Reply:
+        """Make one robot fail now (during a trial)."""
+        answer = self._call(self.inject_client, InjectFailure.Request(robot_id=int(robot)))
+        return Reply(answer.success, answer.message)
+
+    def set_failure_rate(self, theta: float) -> Reply:
+        """Set theta for the running trial and later ones."""
+        answer = self._call(self.rate_client, SetFailureRate.Request(theta=float(theta)))
+        return Reply(answer.success, answer.message)
+
+    def set_ld_parameters(self, robots: list[int] | None = None, **values: float) -> list[Reply]:
+        """Set LD parameters (V, N, C, M, K0, K1, K2, P) on every robot (or the listed ones)."""
+        unknown = sorted(set(values) - set(PARAM_NAMES))
+        if unknown:
+            return [Reply(False, f"unknown LD parameter(s) {', '.join(unknown)} (known: {', '.join(PARAM_NAMES)})")]
+        entries = []
+        for name, value in values.items():
+            if name == "N" and isinstance(value, (int, float)) and math.isfinite(value) and float(value).is_integer():
+                pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=int(value))
+            else:
+                pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
+            entries.append(ParameterMsg(name=name, value=pv))
+        replies = []
+        for robot in (self.robots() if robots is None else robots):
+            answer = self._call(self._param_client(robot), SetParameters.Request(parameters=entries))
+            bad = [r.reason for r in answer.results if not r.successful]
+            replies.append(Reply(not bad, bad[0] if bad else f"robot {robot}: set {', '.join(values)}"))
+        return replies
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self) -> "TrialClient":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,121 @@
+"""Bring the simulated ROS 2 graph up as three processes (and down again).
+
+Process layout (Fast DDS makes one participant per process and strains past ~70 of them, so robots
+share a process):
+  1. ``swarm_sim``      the simulator node (physics backend + tracker emulation), SingleThreadedExecutor;
+  2. ``trial_manager``  the trial manager node (task rules, scoring, recording), SingleThreadedExecutor;
+  3. ``ld_node``        every robot's LD node (``/robot_<k>/ld_node``) in one executor.
+Each process is started as ``python -m <module>`` with the same environment (so ``ROS_DOMAIN_ID`` and
+``ROS_AUTOMATIC_DISCOVERY_RANGE`` of the caller apply) and every node gets ``use_sim_time:=true``.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+@dataclass
+class GraphConfig:
+    """What ``flock up`` starts. robots 0 = the world's own count."""
+
+    robots: int = 0
+    world: str = "obs1"
+    backend: str = "batch"
+    mode: str = "lockstep"
+    dt: float = 0.1
+    watchdog_timeout: float = 2.0
+    record_dir: str = ""
+    executor: str = "single"  # the LD host's executor: single (rclpy) or events (experimental C++)
+    extra_sim: dict = field(default_factory=dict)
+    log_dir: str = ""  # where each process's stdout/stderr go ('' = inherit)
+
+
+def _ros_args(params: dict) -> list[str]:
+    out = ["--ros-args"]
+    for name, value in params.items():
+        if isinstance(value, bool):
+            value = "true" if value else "false"
+        elif isinstance(value, str):
+            value = value if value else "''"
+        out += ["-p", f"{name}:={value}"]
+    return out
+
+
+def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
+    """The command line of each process."""
+    from swarm_sim.sim_node import load_sized_world
+
+    robots = config.robots or load_sized_world(config.world, 0).robots
+    python = sys.executable
+    common = {"use_sim_time": True}
+    sim = dict(common, world=config.world, robots=robots, backend=config.backend, mode=config.mode, dt=config.dt,
+               watchdog_timeout=config.watchdog_timeout, **config.extra_sim)
+    manager = dict(common, world=config.world, robots=robots, dt=config.dt, record_dir=config.record_dir)
+    return {
+        "swarm_sim": [python, "-m", "swarm_sim.sim_node", *_ros_args(sim)],
+        "trial_manager": [python, "-m", "trial_manager.manager_node", *_ros_args(manager)],
+        "ld_nodes": [python, "-m", "ld_flocking.node", "--robots", str(robots), "--executor", config.executor,
+                     *_ros_args(common)],
+    }
+
+
+class Graph:
+    """The running processes of one graph; a context manager (``with Graph(config) as graph:``)."""
+
+    def __init__(self, config: GraphConfig) -> None:
+        self.config = config
+        self.processes: dict[str, subprocess.Popen] = {}
+        self._logs = []
+
+    def start(self) -> "Graph":
+        for name, command in graph_commands(self.config).items():
+            out = None
+            if self.config.log_dir:
+                Path(self.config.log_dir).mkdir(parents=True, exist_ok=True)
+                out = open(Path(self.config.log_dir) / f"{name}.log", "w", encoding="utf-8")
+                self._logs.append(out)
+            self.processes[name] = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=out,
+                                                    stderr=subprocess.STDOUT if out else None,
+                                                    start_new_session=True)
+        return self
+
+    def failed(self) -> list[str]:
+        """Names of the processes that have exited."""
+        return [name for name, proc in self.processes.items() if proc.poll() is not None]
+
+    def kill(self, name: str) -> None:
+        """Kill one process at once (SIGKILL), e.g. the LD nodes' host to test the watchdog."""
+        proc = self.processes[name]
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+
+    def stop(self, timeout: float = 10.0) -> None:
+        """SIGINT every process, then SIGKILL what is left after ``timeout`` s."""
+        for proc in self.processes.values():
+            if proc.poll() is None:
+                try:
+                    os.killpg(proc.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + timeout
+        for proc in self.processes.values():
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=10)
+        for log in self._logs:
+            log.close()
+        self._logs = []
+
+    def __enter__(self) -> "Graph":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
