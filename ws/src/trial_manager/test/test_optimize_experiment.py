@@ -28,6 +28,7 @@ def test_shipped_experiments_load():
     assert (paper.runs, paper.cycles, paper.eta, paper.gamma, paper.epsilon, paper.eval_trials) == (10, 10, 0.05, 0.05, 10, 30)
     assert paper.timeout == 600.0
     assert paper.grids == {k: tuple(DEFAULT_GRIDS[k]) for k in PARAM_NAMES}
+    assert paper.max_iterations == 30 and paper.lookahead == 0  # 0 = auto
     smoke = load_experiment(EXPERIMENTS_DIR / "smoke.yaml")
     assert len(smoke.conditions) == 2 and smoke.runs == 2 and smoke.cycles == 2
     beyond = load_experiment("beyond")

@@ -220,3 +220,14 @@ def test_sessions_record_the_simulation_code_and_warn_when_it_changed(tmp_path, 
     assert "other simulation code" in capsys.readouterr().err
     codes = [s["code"] for s in snapshot(db, "syn")[2]]
     assert codes[0] == codes[1] != codes[2] == "0123456789abcdef"
+
+
+def test_auto_lookahead_depends_on_the_number_of_racing_runs(tmp_path):
+    from trial_manager.optimize.runner import auto_lookahead
+
+    assert [auto_lookahead(n) for n in (1, 2, 3, 8, 40)] == [8, 4, 3, 1, 1]
+    exp = experiment(runner={"lookahead": "auto"})
+    with ResultStore(tmp_path / "x.sqlite") as store:
+        assert ExperimentRunner(exp, store).lookahead == 2  # 2 conditions x 2 runs
+        assert ExperimentRunner(exp, store, runs=1, conditions=["Obs1NF"]).lookahead == 8
+        assert ExperimentRunner(exp, store, lookahead=3).lookahead == 3

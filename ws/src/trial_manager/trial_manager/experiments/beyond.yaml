@@ -8,7 +8,7 @@ seed: 20070411
 runs: 10
 timeout: 600.0
 optimizer: {cycles: 10, eta: 0.05, gamma: 0.05, epsilon: 10, max_iterations: 30, eval_trials: 30}  # as paper.yaml
-runner: {lookahead: 8}
+runner: {lookahead: auto}
 controllers: [ld, centring, boids]   # conditions are named Obs1NF, Obs1NF-centring, Obs1NF-boids, ...
 conditions:
   - {name: Obs1NF, world: obs1, theta: 0.0}

@@ -29,9 +29,10 @@ conditions:
   - {name: Obs2NF, world: obs2, theta: 0.0}
   - {name: Obs2F,  world: obs2, theta: F}
 
-# Results do not depend on these; they only shape the batches. lookahead 8: after epsilon, ask 8
-# race iterations at once (speculative; ~3 % wasted trials) so a lone run still fills the engine.
-runner: {lookahead: 8, chunk_size: 2048}
+# Results do not depend on these; they only shape the batches. lookahead auto: after epsilon a race
+# asks ceil(8 / racing runs) iterations at once (speculative): a lone run (flock bench optimize)
+# asks 8 and still fills the engine (~3-8 % wasted trials), the full experiment asks 1.
+runner: {lookahead: auto, chunk_size: 2048}
 
 # Design grids: ld_flocking.params.DEFAULT_GRIDS (linear within PARAM_BOUNDS; N = 0..9).
 # Override one parameter with a list or a linear {min, max, points}, e.g.

@@ -99,7 +99,7 @@ class Experiment:
     baselines: Optional[BaselineConfig] = None
     quantile: str = "fast"  # studentized range quantile: "fast" quadrature or "scipy" (tukey.py)
     chunk_size: int = 2048  # most trials per engine call (does not change results)
-    lookahead: int = 1  # race iterations per block after epsilon (does not change results)
+    lookahead: int = 1  # race iterations per block after epsilon; 0 = auto (does not change results)
     source: str = "<dict>"
     yaml_text: str = ""
 
@@ -420,7 +420,8 @@ def experiment_from_dict(
     runner = _mapping(data.get("runner", {}) or {}, source, "runner")
     _check_keys(runner, _RUNNER_KEYS, source, "runner")
     chunk_size = _int(runner.get("chunk_size", 2048), source, "runner.chunk_size", 1)
-    lookahead = _int(runner.get("lookahead", 1), source, "runner.lookahead", 1)
+    lookahead_raw = runner.get("lookahead", 1)
+    lookahead = 0 if lookahead_raw == "auto" else _int(lookahead_raw, source, "runner.lookahead", 1)
 
     return Experiment(
         name=name,
