@@ -1,0 +1,53 @@
+"""Keep numba's on-disk cache honest across modules.
+
+numba keys a cached kernel on its own source file only: when a helper it inlines from another
+module changes, the stale machine code would be loaded. Every kernel module of the project is
+listed here; the cache lives in a folder named after a hash of all of them, so any change to any
+kernel source starts a fresh cache. Call ``configure()`` before a kernel module is imported (each
+package's ``__init__`` does).
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+from pathlib import Path
+
+KERNEL_MODULES = (
+    "ld_flocking.law",
+    "swarm_sim.rng",
+    "swarm_sim.geometry",
+    "swarm_sim.sensors",
+    "swarm_sim.kinematics",
+    "trial_manager.task",
+    "trial_manager.engine",
+)
+
+_configured = False
+
+
+def _source_hash() -> str:
+    digest = hashlib.sha256()
+    for name in KERNEL_MODULES:
+        try:
+            spec = importlib.util.find_spec(name)
+        except ModuleNotFoundError:
+            spec = None
+        if spec is None or spec.origin is None:
+            continue
+        digest.update(name.encode())
+        digest.update(Path(spec.origin).read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def configure() -> None:
+    """Point numba's cache at <base>/<hash of every kernel source>; base is $NUMBA_CACHE_DIR or
+    ~/.cache/ld-flocking/numba."""
+    global _configured
+    if _configured:
+        return
+    _configured = True
+    import numba
+
+    base = os.environ.get("NUMBA_CACHE_DIR") or str(Path.home() / ".cache" / "ld-flocking" / "numba")
+    numba.config.CACHE_DIR = str(Path(base) / _source_hash())
