@@ -6,6 +6,7 @@ stderr with exit status 2; tracebacks are for bugs only.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import sys
@@ -158,12 +159,14 @@ def _plugins() -> list[Callable[[argparse._SubParsersAction], None]]:
     from .optimize.cli import register as register_optimize
 
     registers = [register_optimize]
-    try:
-        from .graph_cli import register as register_graph
-    except ImportError:
-        pass
-    else:
-        registers.append(register_graph)
+    for module in ("graph_cli", "protocol_cli"):
+        try:
+            plugin = importlib.import_module(f"{__package__}.{module}")
+        except ModuleNotFoundError as error:
+            if error.name != f"{__package__}.{module}":
+                raise
+            continue
+        registers.append(plugin.register)
     return registers
 
 
