@@ -22,7 +22,7 @@ optimizer:
   eval_trials: 30         # trials of the per-cycle evaluation
 
 # theta: failure probability per robot per failure period (1 s). "F" = the F condition's
-# documented default, trial_manager.task.F_DEFAULT_THETA (0.003); 0 = no failures (NF).
+# documented default, trial_manager.task.F_DEFAULT_THETA (0.005); 0 = no failures (NF).
 conditions:
   - {name: Obs1NF, world: obs1, theta: 0.0}
   - {name: Obs1F,  world: obs1, theta: F}
