@@ -27,6 +27,7 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from flocking_interfaces.msg import FailureEvent, GoalBearing, IrReadings, Odometry2D, RangeBearingArray, WheelSpeeds
@@ -34,6 +35,9 @@ from flocking_interfaces.msg import FailureEvent, GoalBearing, IrReadings, Odome
 from .params import PARAM_BOUNDS, PARAM_DESCRIPTIONS, PARAM_NAMES, LDParams, ParameterError, validate_value
 
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+# No QoS-event handlers: each one is a waitable that the rclpy executor rebuilds on every wait.
+QUIET_PUB = PublisherEventCallbacks(use_default_callbacks=False)
+QUIET_SUB = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 
 def _stamp_ns(stamp) -> int:
@@ -75,6 +79,10 @@ class LDNode(Node):
 
         model = load_robot(self.get_parameter("robot_model").value)
         self.controller = RobotController(model, self.get_parameter("controller").value)
+        # Warm up (numba dispatch, first-call costs) so that the first cycle of a trial is not late.
+        ir = np.full(len(model.ir_angles), model.ir_max_range)
+        self.controller.command(self.params, np.ones(1), np.ones(1), np.zeros(1), 1.0, 0.0, ir, (0.0, 0.0, 0.0))
+        self.controller.reset()
         self.failed = False
         self.trial_start = -1  # stamp (ns) of the current trial's first cycle
         self.done_stamp = -1  # stamp (ns) of the last cycle answered
@@ -86,12 +94,12 @@ class LDNode(Node):
         self.command = WheelSpeeds()
         self.command.header.frame_id = f"robot_{robot_id}/base_link"
 
-        self.cmd_pub = self.create_publisher(WheelSpeeds, "cmd_wheels", RELIABLE)
-        self.create_subscription(RangeBearingArray, "range_bearing", self._on_range_bearing, qos_profile_sensor_data)
-        self.create_subscription(GoalBearing, "goal_bearing", self._on_goal, qos_profile_sensor_data)
-        self.create_subscription(IrReadings, "ir", self._on_ir, qos_profile_sensor_data)
-        self.create_subscription(Odometry2D, "odom", self._on_odom, qos_profile_sensor_data)
-        self.create_subscription(FailureEvent, "/trial/failures", self._on_failure, RELIABLE)
+        self.cmd_pub = self.create_publisher(WheelSpeeds, "cmd_wheels", RELIABLE, event_callbacks=QUIET_PUB)
+        self.create_subscription(RangeBearingArray, "range_bearing", self._on_range_bearing, qos_profile_sensor_data, event_callbacks=QUIET_SUB)
+        self.create_subscription(GoalBearing, "goal_bearing", self._on_goal, qos_profile_sensor_data, event_callbacks=QUIET_SUB)
+        self.create_subscription(IrReadings, "ir", self._on_ir, qos_profile_sensor_data, event_callbacks=QUIET_SUB)
+        self.create_subscription(Odometry2D, "odom", self._on_odom, qos_profile_sensor_data, event_callbacks=QUIET_SUB)
+        self.create_subscription(FailureEvent, "/trial/failures", self._on_failure, RELIABLE, event_callbacks=QUIET_SUB)
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         values = {}
@@ -185,11 +193,21 @@ def main(args: list[str] | None = None) -> int:
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--robot", type=int, help="run the node of this one robot")
     group.add_argument("--robots", type=int, help="host the nodes of robots FIRST..FIRST+ROBOTS-1 in this process")
+    group.add_argument("--ids", help="host the nodes of these robots (comma-separated ids) in this process")
     parser.add_argument("--first", type=int, default=0, help="first robot id hosted with --robots")
     parser.add_argument("--robot-model", default="moorebot")
     parser.add_argument("--executor", default="single", choices=("single", "events"))
     options = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
-    ids = [options.robot] if options.robot is not None else list(range(options.first, options.first + (options.robots or 1)))
+    if options.robot is not None:
+        ids = [options.robot]
+    elif options.ids:
+        try:
+            ids = [int(k) for k in options.ids.split(",")]
+        except ValueError:
+            print(f"ld_node: error: --ids expects comma-separated integers, got '{options.ids}'", file=sys.stderr)
+            return 2
+    else:
+        ids = list(range(options.first, options.first + (options.robots or 1)))
     if any(k < 0 for k in ids):
         print("ld_node: error: robot ids must be non-negative", file=sys.stderr)
         return 2

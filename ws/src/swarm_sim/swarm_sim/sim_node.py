@@ -29,6 +29,7 @@ from geometry_msgs.msg import Pose, PoseArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
 
@@ -44,6 +45,9 @@ from .world import WorldError, load_robot, load_world
 
 SENSOR_RANGE = PARAM_BOUNDS["M"][1]  # m: the emulated sensor's reach, as trial_manager.engine.SENSOR_RANGE
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+# No QoS-event handlers: each one is a waitable that the rclpy executor rebuilds on every wait.
+QUIET_PUB = PublisherEventCallbacks(use_default_callbacks=False)
+QUIET_SUB = SubscriptionEventCallbacks(use_default_callbacks=False)
 MODES = ("lockstep", "realtime")
 
 
@@ -91,6 +95,9 @@ class SimNode(Node):
             "a robot whose command is this late (wall s) is stopped by the watchdog", 0.01, 600.0))
         self.declare_parameter("resend_after", 0.25, float_param(
             "lockstep: re-publish a late robot's inputs after this many wall seconds", 0.001, 600.0))
+        self.declare_parameter("clock_period", 0.02, float_param(
+            "publish /clock at most once per this many wall seconds (and at every trial start); 0 = every cycle",
+            0.0, 10.0))
         self.declare_parameter("range_noise", 0.0, float_param("std of Gaussian range noise (m)", 0.0, 10.0))
         self.declare_parameter("bearing_noise", 0.0, float_param("std of Gaussian bearing noise (rad)", 0.0, math.pi))
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -112,11 +119,11 @@ class SimNode(Node):
         self.physics = make_backend(self.backend_name, self.world, self.robot, self.dt)
         self.ir_angles = array.array("d", self.robot.ir_angle_array().tobytes())
 
-        self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
-        self.poses_pub = self.create_publisher(PoseArray, "/sim/poses", RELIABLE)
-        self.cycle_pub = self.create_publisher(SimCycle, "/sim/cycle", RELIABLE)
-        self.failure_pub = self.create_publisher(FailureEvent, "/trial/failures", RELIABLE)
-        self.create_subscription(CycleGo, "/sim/go", self._on_go, RELIABLE)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10, event_callbacks=QUIET_PUB)
+        self.poses_pub = self.create_publisher(PoseArray, "/sim/poses", RELIABLE, event_callbacks=QUIET_PUB)
+        self.cycle_pub = self.create_publisher(SimCycle, "/sim/cycle", RELIABLE, event_callbacks=QUIET_PUB)
+        self.failure_pub = self.create_publisher(FailureEvent, "/trial/failures", RELIABLE, event_callbacks=QUIET_PUB)
+        self.create_subscription(CycleGo, "/sim/go", self._on_go, RELIABLE, event_callbacks=QUIET_SUB)
         self.create_service(Reposition, "~/reposition", self._on_reposition)
         self._make_robot_io()
 
@@ -137,6 +144,8 @@ class SimNode(Node):
         self.last_cmd = np.zeros(self.n)  # realtime: wall time of each robot's latest command
         self.latencies: list[float] = []  # s, sensor publication to command reception
         self.cycles_run = 0
+        self.clock_period = float(value("clock_period").value)
+        self.clock_sent = 0.0  # perf_counter of the last /clock
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._publish_clock()
         period = self.dt if self.mode == "realtime" else min(0.05, float(value("resend_after").value))
@@ -151,11 +160,11 @@ class SimNode(Node):
         for k in range(self.n):
             ns = f"/robot_{k}"
             frame = f"robot_{k}/base_link"
-            self.rb_pubs.append(self.create_publisher(RangeBearingArray, f"{ns}/range_bearing", qos_profile_sensor_data))
-            self.goal_pubs.append(self.create_publisher(GoalBearing, f"{ns}/goal_bearing", qos_profile_sensor_data))
-            self.ir_pubs.append(self.create_publisher(IrReadings, f"{ns}/ir", qos_profile_sensor_data))
-            self.odom_pubs.append(self.create_publisher(Odometry2D, f"{ns}/odom", qos_profile_sensor_data))
-            self.create_subscription(WheelSpeeds, f"{ns}/cmd_wheels", lambda msg, k=k: self._on_command(k, msg), RELIABLE)
+            self.rb_pubs.append(self.create_publisher(RangeBearingArray, f"{ns}/range_bearing", qos_profile_sensor_data, event_callbacks=QUIET_PUB))
+            self.goal_pubs.append(self.create_publisher(GoalBearing, f"{ns}/goal_bearing", qos_profile_sensor_data, event_callbacks=QUIET_PUB))
+            self.ir_pubs.append(self.create_publisher(IrReadings, f"{ns}/ir", qos_profile_sensor_data, event_callbacks=QUIET_PUB))
+            self.odom_pubs.append(self.create_publisher(Odometry2D, f"{ns}/odom", qos_profile_sensor_data, event_callbacks=QUIET_PUB))
+            self.create_subscription(WheelSpeeds, f"{ns}/cmd_wheels", lambda msg, k=k: self._on_command(k, msg), RELIABLE, event_callbacks=QUIET_SUB)
             rb = RangeBearingArray()
             rb.header.frame_id = frame
             goal = GoalBearing()
@@ -312,7 +321,9 @@ class SimNode(Node):
         self.cycle += 1
         self.cycles_run += 1
         self.sim_ns += self.dt_ns
-        self._publish_clock()
+        now = time.perf_counter()
+        if now - self.clock_sent >= self.clock_period:
+            self._publish_clock()
         self._fill_pose_array(after)
         self.poses_pub.publish(self.pose_array)
         tick = SimCycle()
@@ -359,6 +370,7 @@ class SimNode(Node):
             self._sense_and_publish(only=set(self.pending))
 
     def _publish_clock(self) -> None:
+        self.clock_sent = time.perf_counter()
         self.clock_pub.publish(ClockMsg(clock=to_stamp(self.sim_ns)))
 
     def _fill_pose_array(self, poses: np.ndarray) -> None:

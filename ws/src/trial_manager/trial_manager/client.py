@@ -90,8 +90,9 @@ class TrialClient:
         self.rate_client = self.node.create_client(SetFailureRate, "/set_failure_rate")
         self.param_clients: dict[int, Any] = {}
         self.rejections: list[tuple[float, str]] = []
+        self.last_rejection = 0
         self.node.create_subscription(String, "/trial_manager/rejected",
-                                      lambda msg: self.rejections.append((time.monotonic(), msg.data)), LATCHED)
+                                      lambda msg: self.rejections.append((time.monotonic(), msg.data)), QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
 
     # ------------------------------------------------------------------ plumbing
     def _spin_until(self, future, timeout: float | None) -> Any:
@@ -139,7 +140,7 @@ class TrialClient:
                 self.node.count_subscribers(f"/robot_{k}/range_bearing") >= 1
                 and self.node.count_publishers(f"/robot_{k}/range_bearing") >= 1
                 and self.node.count_publishers(f"/robot_{k}/cmd_wheels") >= 1
-                and self.node.count_subscribers(f"/robot_{k}/cmd_wheels") >= 2 for k in range(want))
+                and self.node.count_subscribers(f"/robot_{k}/cmd_wheels") >= 1 for k in range(want))
             if connected and self.node.count_publishers("/sim/cycle") >= 1 and self.node.count_subscribers("/sim/go") >= 1:
                 return
             if time.monotonic() > deadline:
@@ -177,11 +178,14 @@ class TrialClient:
                             message=result.message, wall_s=wall)
 
     def _rejection_since(self, sent: float, wait: float = 2.0) -> str:
+        """The reason of the first rejection not seen before (messages are "<number>: <reason>")."""
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
-            fresh = [text for stamp, text in self.rejections if stamp >= sent - 0.01]
-            if fresh:
-                return fresh[-1]
+            for _, text in self.rejections:
+                number, _, reason = text.partition(": ")
+                if number.isdigit() and int(number) > self.last_rejection:
+                    self.last_rejection = int(number)
+                    return reason
             self.executor.spin_once(timeout_sec=0.05)
         return "no reason received"
 

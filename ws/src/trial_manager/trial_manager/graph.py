@@ -4,7 +4,8 @@ Process layout (Fast DDS makes one participant per process and strains past ~70 
 share a process):
   1. ``swarm_sim``      the simulator node (physics backend + tracker emulation), SingleThreadedExecutor;
   2. ``trial_manager``  the trial manager node (task rules, scoring, recording), SingleThreadedExecutor;
-  3. ``ld_node``        every robot's LD node (``/robot_<k>/ld_node``) in one executor.
+  3. ``ld_node``        every robot's LD node (``/robot_<k>/ld_node``) in one executor (robots listed in
+                        ``solo_robots`` get a process each).
 Each process is started as ``python -m <module>`` with the same environment (so ``ROS_DOMAIN_ID`` and
 ``ROS_AUTOMATIC_DISCOVERY_RANGE`` of the caller apply) and every node gets ``use_sim_time:=true``.
 """
@@ -32,6 +33,7 @@ class GraphConfig:
     record_dir: str = ""
     executor: str = "single"  # the LD host's executor: single (rclpy) or events (experimental C++)
     extra_sim: dict = field(default_factory=dict)
+    solo_robots: tuple[int, ...] = ()  # robots whose LD node runs in a process of its own (e.g. to kill it)
     log_dir: str = ""  # where each process's stdout/stderr go ('' = inherit)
 
 
@@ -56,12 +58,18 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
     sim = dict(common, world=config.world, robots=robots, backend=config.backend, mode=config.mode, dt=config.dt,
                watchdog_timeout=config.watchdog_timeout, **config.extra_sim)
     manager = dict(common, world=config.world, robots=robots, dt=config.dt, record_dir=config.record_dir)
-    return {
+    commands = {
         "swarm_sim": [python, "-m", "swarm_sim.sim_node", *_ros_args(sim)],
         "trial_manager": [python, "-m", "trial_manager.manager_node", *_ros_args(manager)],
-        "ld_nodes": [python, "-m", "ld_flocking.node", "--robots", str(robots), "--executor", config.executor,
-                     *_ros_args(common)],
     }
+    shared = [k for k in range(robots) if k not in config.solo_robots]
+    if shared:
+        ids = ",".join(map(str, shared))
+        commands["ld_nodes"] = [python, "-m", "ld_flocking.node", "--ids", ids, "--executor", config.executor,
+                                *_ros_args(common)]
+    for k in config.solo_robots:
+        commands[f"ld_node_{k}"] = [python, "-m", "ld_flocking.node", "--robot", str(k), *_ros_args(common)]
+    return commands
 
 
 class Graph:

@@ -8,7 +8,7 @@ injected and random failures of the next cycle, adds the spread, and answers ``/
 
 A goal with an unknown world, a theta outside [0, 1], a bad seed/timeout or bad LD parameters is
 rejected; the reason is logged and published on ``/trial_manager/rejected`` (std_msgs/String,
-"<goal id hex>: <reason>", transient local), since an action rejection carries no text.
+"<number>: <reason>", numbered from 1), since an action rejection carries no text.
 Each trial is recorded as a rosbag2 MCAP bag under ``record_dir`` (topics ``/sim/poses``,
 ``/robot_<k>/cmd_wheels``, ``/trial/failures``, ``/trial/status``, ``/trial/result``) and appended
 as one JSON line to ``record_dir/results.jsonl``.
@@ -31,8 +31,10 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, ParameterValue, SetParametersResult
 from rcl_interfaces.srv import SetParameters
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from std_msgs.msg import String
@@ -49,6 +51,9 @@ from .recorder import TrialRecorder
 from .stepper import TrialBook
 
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+# No QoS-event handlers: each one is a waitable that the rclpy executor rebuilds on every wait.
+QUIET_PUB = PublisherEventCallbacks(use_default_callbacks=False)
+QUIET_SUB = SubscriptionEventCallbacks(use_default_callbacks=False)
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 MSG_FIELDS = ("v", "n", "c", "m", "k0", "k1", "k2", "p")  # LdParameters fields in PARAM_NAMES order
 
@@ -84,7 +89,7 @@ class TrialManager(Node):
         self.declare_parameter("dt", 0.1, float_param("sensory cycle (s of simulated time); as the simulator's", 0.01, 1.0))
         self.declare_parameter("theta", 0.0, float_param("failure probability per robot per failure period", 0.0, 1.0))
         self.declare_parameter("record_dir", "", ParameterDescriptor(
-            description="folder for the trials' MCAP bags and results.jsonl ('' = record nothing)"))
+            description="folder for the trials' MCAP bags and results.jsonl ('' = record nothing)", read_only=True))
         self.declare_parameter("sim_timeout", 10.0, float_param(
             "abort a trial when the simulator sends no cycle for this many wall seconds", 0.1, 3600.0))
         self.declare_parameter("feedback_every", 10, int_param("action feedback and status every this many cycles", 1, 100000))
@@ -92,12 +97,14 @@ class TrialManager(Node):
         self.dt = float(self.get_parameter("dt").value)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
 
-        self.go_pub = self.create_publisher(CycleGo, "/sim/go", RELIABLE)
-        self.failure_pub = self.create_publisher(FailureEvent, "/trial/failures", RELIABLE)
-        self.status_pub = self.create_publisher(TrialStatus, "/trial/status", RELIABLE)
-        self.reject_pub = self.create_publisher(String, "~/rejected", LATCHED)
-        self.create_subscription(SimCycle, "/sim/cycle", self._on_cycle, RELIABLE)
-        self.sim_reposition = self.create_client(Reposition, "/swarm_sim/reposition")
+        self.go_pub = self.create_publisher(CycleGo, "/sim/go", RELIABLE, event_callbacks=QUIET_PUB)
+        self.failure_pub = self.create_publisher(FailureEvent, "/trial/failures", RELIABLE, event_callbacks=QUIET_PUB)
+        self.status_pub = self.create_publisher(TrialStatus, "/trial/status", RELIABLE, event_callbacks=QUIET_PUB)
+        self.reject_pub = self.create_publisher(String, "~/rejected", RELIABLE, event_callbacks=QUIET_PUB)
+        self.create_subscription(SimCycle, "/sim/cycle", self._on_cycle, RELIABLE, event_callbacks=QUIET_SUB)
+        # Clients awaited inside callbacks answer in their own group (the default group is busy then).
+        self.client_group = ReentrantCallbackGroup()
+        self.sim_reposition = self.create_client(Reposition, "/swarm_sim/reposition", callback_group=self.client_group)
         self.create_service(Reposition, "/reposition", self._on_reposition)
         self.create_service(InjectFailure, "/inject_failure", self._on_inject)
         self.create_service(SetFailureRate, "/set_failure_rate", self._on_set_rate)
@@ -111,9 +118,12 @@ class TrialManager(Node):
         self.injected: list[int] = []
         self.done: Future | None = None
         self.last_tick = 0.0
-        self.recorder = TrialRecorder(self, self._graph_robots(self.get_parameter("world").value))
+        # Taps only when recording (set at start-up, so they are matched before the first trial).
+        self.recorder = TrialRecorder(self, self._graph_robots(self.get_parameter("world").value),
+                                      taps=bool(self.get_parameter("record_dir").value))
         self.goal_handle = None
         self.trials = 0
+        self.rejections = 0  # numbers the messages on ~/rejected (a client skips repeats)
 
     # ------------------------------------------------------------------ validation
     def _graph_robots(self, world_name: str) -> int:
@@ -145,7 +155,8 @@ class TrialManager(Node):
             self.busy = True
             return GoalResponse.ACCEPT
         self.get_logger().warning(f"goal rejected: {reason}")
-        self.reject_pub.publish(String(data=reason))
+        self.rejections += 1
+        self.reject_pub.publish(String(data=f"{self.rejections}: {reason}"))
         return GoalResponse.REJECT
 
     # ------------------------------------------------------------------ services
@@ -218,7 +229,8 @@ class TrialManager(Node):
         for k in range(robots):
             client = self.param_clients.get(k)
             if client is None:
-                client = self.param_clients[k] = self.create_client(SetParameters, f"/robot_{k}/ld_node/set_parameters")
+                client = self.param_clients[k] = self.create_client(SetParameters, f"/robot_{k}/ld_node/set_parameters",
+                                                                    callback_group=self.client_group)
             if not client.service_is_ready():
                 raise TrialError(f"LD node of robot {k} is not available (/robot_{k}/ld_node/set_parameters)")
             futures.append(client.call_async(SetParameters.Request(parameters=parameter_messages(params))))

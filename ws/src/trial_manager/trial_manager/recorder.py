@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
 from geometry_msgs.msg import PoseArray
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -25,6 +26,9 @@ from std_msgs.msg import String
 from flocking_interfaces.msg import FailureEvent, TrialStatus, WheelSpeeds
 
 RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+# No QoS-event handlers: each one is a waitable that the rclpy executor rebuilds on every wait.
+QUIET_PUB = PublisherEventCallbacks(use_default_callbacks=False)
+QUIET_SUB = SubscriptionEventCallbacks(use_default_callbacks=False)
 _TYPESTORE = None
 
 
@@ -46,7 +50,7 @@ class TrialRecorder:
     """Raw subscriptions to a trial's topics on ``node`` (made once, so they are matched before a
     trial starts) and the bag being written, if any: ``start`` a bag, ``finish`` it."""
 
-    def __init__(self, node, robots: int) -> None:
+    def __init__(self, node, robots: int, taps: bool = True) -> None:
         self.node = node
         self.topics = [("/sim/poses", PoseArray, "geometry_msgs/msg/PoseArray"),
                        ("/trial/failures", FailureEvent, "flocking_interfaces/msg/FailureEvent"),
@@ -57,8 +61,8 @@ class TrialRecorder:
         self.connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}
         self.path: Path | None = None
-        for topic, msg_type, _ in self.topics:
-            node.create_subscription(msg_type, topic, lambda data, t=topic: self._write(t, data), RELIABLE, raw=True)
+        for topic, msg_type, _ in self.topics if taps else ():
+            node.create_subscription(msg_type, topic, lambda data, t=topic: self._write(t, data), RELIABLE, raw=True, event_callbacks=QUIET_SUB)
 
     def start(self, record_dir: Path, label: str) -> None:
         """Open a new bag ``<record_dir>/<label>_<date>_<time>/``."""
