@@ -109,6 +109,9 @@ class TrialManager(Node):
         self.create_service(InjectFailure, "/inject_failure", self._on_inject)
         self.create_service(SetFailureRate, "/set_failure_rate", self._on_set_rate)
         self.param_clients: dict[int, object] = {}
+        for k in range(self._graph_robots(self.get_parameter("world").value)):  # made now: matched before use
+            self.param_clients[k] = self.create_client(SetParameters, f"/robot_{k}/ld_node/set_parameters",
+                                                       callback_group=self.client_group)
         self.action = ActionServer(self, RunTrial, "/run_trial", execute_callback=self._execute,
                                    goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
 
@@ -165,7 +168,7 @@ class TrialManager(Node):
             response.success = False
             response.message = "a trial is running: reposition refused"
             return response
-        if not self.sim_reposition.service_is_ready():
+        if not await self._service_ready(self.sim_reposition):
             response.success = False
             response.message = "the simulator's /swarm_sim/reposition service is not available"
             return response
@@ -231,7 +234,7 @@ class TrialManager(Node):
             if client is None:
                 client = self.param_clients[k] = self.create_client(SetParameters, f"/robot_{k}/ld_node/set_parameters",
                                                                     callback_group=self.client_group)
-            if not client.service_is_ready():
+            if not await self._service_ready(client):
                 raise TrialError(f"LD node of robot {k} is not available (/robot_{k}/ld_node/set_parameters)")
             futures.append(client.call_async(SetParameters.Request(parameters=parameter_messages(params))))
         for k, future in enumerate(futures):
@@ -241,7 +244,7 @@ class TrialManager(Node):
                 raise TrialError(f"robot {k} refused the LD parameters: {bad[0]}")
 
     async def _run(self, goal_handle, spec: TrialSpec, world, name: str, result: RunTrial.Result) -> None:
-        if not self.sim_reposition.service_is_ready():
+        if not await self._service_ready(self.sim_reposition):
             raise TrialError("the simulator's /swarm_sim/reposition service is not available")
         record_dir = self.get_parameter("record_dir").value
         if record_dir:
@@ -366,6 +369,15 @@ class TrialManager(Node):
     def _stop_sim(self) -> None:
         if self.book is not None:
             self._go(self.start_ns + self.book.step * int(round(self.dt * 1e9)), self.book.step, [], True)
+
+    async def _service_ready(self, client, timeout: float = 10.0) -> bool:
+        """Whether a service answers, waiting up to ``timeout`` wall seconds for discovery."""
+        deadline = time.monotonic() + timeout
+        while not client.service_is_ready():
+            if time.monotonic() > deadline:
+                return False
+            await self._sleep(0.05)
+        return True
 
     async def _sleep(self, seconds: float) -> None:
         future = Future()
