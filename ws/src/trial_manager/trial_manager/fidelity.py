@@ -31,20 +31,9 @@ _OPTIONS: dict = {}
 
 
 def _init_worker(options: dict) -> None:
-    """Worker start: route the stepper's pybullet backends through ``PybulletBackend(**options)``."""
+    """Worker start: remember the pybullet backend options."""
     global _OPTIONS
     _OPTIONS = dict(options)
-    from swarm_sim.backends import make_backend
-    from swarm_sim.backends.pybullet_backend import PybulletBackend
-
-    from . import stepper
-
-    def factory(name, world, robot, dt):
-        if name == "pybullet":
-            return PybulletBackend(world, robot, dt, **_OPTIONS)
-        return make_backend(name, world, robot, dt)
-
-    stepper.make_backend = factory
 
 
 def _pybullet_trial(job: tuple[str, int, float, float]) -> dict:
@@ -53,7 +42,7 @@ def _pybullet_trial(job: tuple[str, int, float, float]) -> dict:
     world, seed, theta, timeout = job
     start = time.process_time()
     result = run_stepped_trial(TrialSpec(params=LDParams.default(), theta=theta, seed=seed, timeout=timeout), world,
-                               backend="pybullet")
+                               backend="pybullet", backend_options=_OPTIONS)
     return {"world": world, "seed": seed, "theta": theta, "C": result.C, "T": result.T, "D": result.D, "I": result.I,
             "completed": result.completed, "failures": result.failures, "cpu_s": time.process_time() - start}
 

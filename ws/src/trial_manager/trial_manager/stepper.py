@@ -141,13 +141,13 @@ class RobotController:
 
 
 def run_stepped_trial(spec: TrialSpec, world: World | str, backend: str = "batch", robot: RobotModel | str = "moorebot",
-                      dt: float = 0.1, task: TaskConfig | None = None) -> TrialResult:
-    """Run one trial cycle by cycle on a physics backend (``batch`` or ``pybullet``)."""
+                      dt: float = 0.1, task: TaskConfig | None = None, backend_options: dict | None = None) -> TrialResult:
+    """Run one trial cycle by cycle on a physics backend (``batch`` or ``pybullet``, with its options)."""
     if spec.controller == "boids":
         raise ValueError("the stepped (ROS-shaped) trial runs the ld and centring controllers; boids needs neighbour headings")
     world = load_world(world)
     robot = load_robot(robot)
-    physics = make_backend(backend, world, robot, dt)
+    physics = make_backend(backend, world, robot, dt, **(backend_options or {}))
     poses = start_poses(world, robot, spec.seed)
     physics.reset(poses)
     book = TrialBook(world, spec, dt, task)

@@ -12,14 +12,17 @@ from .base import PhysicsBackend
 BACKENDS = ("batch", "pybullet")
 
 
-def make_backend(name: str, world, robot, dt: float) -> PhysicsBackend:
-    """Build the backend called ``name`` for a world and robot model."""
+def make_backend(name: str, world, robot, dt: float, **options) -> PhysicsBackend:
+    """Build the backend called ``name`` for a world and robot model; ``options`` go to its
+    constructor (pybullet: physics_hz, contact_friction, ir_cast_range)."""
     if name == "batch":
         from .batch import BatchBackend
 
+        if options:
+            raise ValueError(f"the batch backend takes no options, got {', '.join(sorted(options))}")
         return BatchBackend(world, robot, dt)
     if name == "pybullet":
         from .pybullet_backend import PybulletBackend
 
-        return PybulletBackend(world, robot, dt)
+        return PybulletBackend(world, robot, dt, **options)
     raise ValueError(f"unknown physics backend '{name}' (known: {', '.join(BACKENDS)})")
