@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import array
 import dataclasses
+import json
 import math
 import sys
 import time
@@ -32,6 +33,7 @@ from rclpy.node import Node
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import String
 
 from ld_flocking.params import PARAM_BOUNDS
 from flocking_interfaces.msg import (CycleGo, FailureEvent, GoalBearing, IrReadings, Odometry2D, RangeBearingArray, SimCycle,
@@ -123,6 +125,7 @@ class SimNode(Node):
         self.poses_pub = self.create_publisher(PoseArray, "/sim/poses", RELIABLE, event_callbacks=QUIET_PUB)
         self.cycle_pub = self.create_publisher(SimCycle, "/sim/cycle", RELIABLE, event_callbacks=QUIET_PUB)
         self.failure_pub = self.create_publisher(FailureEvent, "/trial/failures", RELIABLE, event_callbacks=QUIET_PUB)
+        self.stats_pub = self.create_publisher(String, "~/stats", RELIABLE, event_callbacks=QUIET_PUB)
         self.create_subscription(CycleGo, "/sim/go", self._on_go, RELIABLE, event_callbacks=QUIET_SUB)
         self.create_service(Reposition, "~/reposition", self._on_reposition)
         self._make_robot_io()
@@ -144,6 +147,7 @@ class SimNode(Node):
         self.last_cmd = np.zeros(self.n)  # realtime: wall time of each robot's latest command
         self.latencies: list[float] = []  # s, sensor publication to command reception
         self.cycles_run = 0
+        self.watchdog_stops = 0
         self.clock_period = float(value("clock_period").value)
         self.clock_sent = 0.0  # perf_counter of the last /clock
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -211,6 +215,8 @@ class SimNode(Node):
             response.message = str(error)
             return response
         self.physics.reset(poses)
+        self.latencies = []
+        self.watchdog_stops = 0
         self.seed = int(request.seed)
         self.range_noise = float(self.get_parameter("range_noise").value)
         self.bearing_noise = float(self.get_parameter("bearing_noise").value)
@@ -248,6 +254,7 @@ class SimNode(Node):
         if msg.stop:
             self.running = False
             self.waiting_go = False
+            self._publish_stats()
             return
         if not self.waiting_go:
             return  # real time: failures only
@@ -361,6 +368,7 @@ class SimNode(Node):
                 self.failed[robot] = True
                 self.physics.set_failed(robot)
                 self.stopped.append(robot)
+                self.watchdog_stops += 1
                 event = FailureEvent(robot_id=robot, cause="watchdog")
                 event.header.stamp = stamp
                 self.failure_pub.publish(event)
@@ -368,6 +376,17 @@ class SimNode(Node):
             self._step()
         elif late > float(self.get_parameter("resend_after").value) and not self.resent:
             self._sense_and_publish(only=set(self.pending))
+
+    def _publish_stats(self) -> None:
+        """The finished trial's figures on ~/stats (JSON): cycles, command latencies (ms)."""
+        latency = np.asarray(self.latencies) * 1e3
+        stats = {"cycles": self.cycle, "commands": int(latency.size),
+                 "cmd_latency_ms_p50": float(np.percentile(latency, 50)) if latency.size else None,
+                 "cmd_latency_ms_p99": float(np.percentile(latency, 99)) if latency.size else None,
+                 "watchdog_stops": int(self.watchdog_stops)}
+        self.latencies = []
+        self.watchdog_stops = 0
+        self.stats_pub.publish(String(data=json.dumps(stats)))
 
     def _publish_clock(self) -> None:
         self.clock_sent = time.perf_counter()

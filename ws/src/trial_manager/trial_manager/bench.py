@@ -62,6 +62,10 @@ def register(sub: argparse._SubParsersAction, handler: Callable[[argparse.Namesp
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    if args.target == "ros":
+        from .graph_cli import bench_ros
+
+        return bench_ros(args)
     if args.target == "engine":
         if args.batch < 1 or args.repeats < 1:
             raise ValueError("--batch and --repeats must be at least 1")

@@ -148,6 +148,12 @@ def build_parser() -> argparse.ArgumentParser:
     from . import bench
 
     bench.register(bench_sub, cmd_bench)
+    try:
+        from .graph_cli import register_bench as register_ros_bench
+    except ImportError:
+        pass
+    else:
+        register_ros_bench(bench_sub, cmd_bench)
 
     for register in _plugins():
         register(sub)

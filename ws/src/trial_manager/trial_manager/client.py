@@ -13,6 +13,7 @@ Each call waits for its server, sends, and blocks (bounded by ``timeout``) until
 """
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -91,6 +92,9 @@ class TrialClient:
         self.param_clients: dict[int, Any] = {}
         self.rejections: list[tuple[float, str]] = []
         self.last_rejection = 0
+        self.stats: list[str] = []
+        self.node.create_subscription(String, "/swarm_sim/stats", lambda msg: self.stats.append(msg.data),
+                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.node.create_subscription(String, "/trial_manager/rejected",
                                       lambda msg: self.rejections.append((time.monotonic(), msg.data)), QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
 
@@ -161,6 +165,7 @@ class TrialClient:
         if not self.action.wait_for_server(timeout_sec=self.timeout):
             raise TimeoutError("the trial manager's /run_trial action server is not available")
         sent = time.monotonic()
+        self.stats.clear()
         handle = self._spin_until(self.action.send_goal_async(
             goal, feedback_callback=(lambda msg: feedback(msg.feedback)) if feedback else None), None)
         if not handle.accepted:
@@ -188,6 +193,17 @@ class TrialClient:
                     return reason
             self.executor.spin_once(timeout_sec=0.05)
         return "no reason received"
+
+    def sim_stats(self, wait: float = 3.0) -> dict | None:
+        """The simulator's figures of the last finished trial (cycles, command latency percentiles in ms)."""
+        deadline = time.monotonic() + wait
+        while not self.stats and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+        if not self.stats:
+            return None
+        latest = self.stats[-1]
+        self.stats.clear()
+        return json.loads(latest)
 
     def reposition(self, seed: int, world: str = "") -> np.ndarray:
         """Place every robot at random start poses in A; returns them as (n, 3) = (x, y, heading)."""
