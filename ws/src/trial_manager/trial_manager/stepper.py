@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from ld_flocking.law import CONTROLLERS, FRONT_SECTOR, ld_step, odometry_delta
+from ld_flocking.controller import RobotController
 from swarm_sim.backends import make_backend
 from swarm_sim.geometry import start_poses
 from swarm_sim.sensors import emulate_range_bearing, pairwise_d2
@@ -102,42 +102,6 @@ class TrialBook:
                            failed_at=np.where(self.fail_step >= 0, self.fail_step * self.dt, np.nan),
                            entered_at=np.where(self.goal_step >= 0, self.goal_step * self.dt, np.nan),
                            path_length=self.path.copy())
-
-
-class RobotController:
-    """One robot's LD controller state (what an LD node keeps): CoM_prev and the previous pose."""
-
-    def __init__(self, robot: RobotModel, controller: str = "ld") -> None:
-        angles = robot.ir_angle_array()
-        self.robot = robot
-        self.ir_left = angles > 0.0
-        self.ir_front = np.abs(angles) < FRONT_SECTOR
-        self.controller = CONTROLLERS[controller]
-        self.reset()
-
-    def reset(self) -> None:
-        self.has_prev = False
-        self.com = (0.0, 0.0)
-        self.prev_pose: tuple[float, float, float] | None = None
-
-    def command(self, params: np.ndarray, ranges: np.ndarray, bear_x: np.ndarray, bear_y: np.ndarray,
-                goal_x: float, goal_y: float, ir: np.ndarray, pose: tuple[float, float, float]) -> tuple[float, float]:
-        """Wheel speeds (m/s) for one sensory cycle; pose is the odometry pose (x, y, heading)."""
-        if self.prev_pose is None:
-            self.prev_pose = pose
-        dh, ex, ey = odometry_delta(*self.prev_pose, *pose)
-        empty = np.zeros(max(len(ranges), 1))
-        left, right, com_x, com_y = ld_step(params, len(ranges), np.ascontiguousarray(ranges, dtype=np.float64),
-                                            np.ascontiguousarray(bear_x, dtype=np.float64),
-                                            np.ascontiguousarray(bear_y, dtype=np.float64), empty, empty,
-                                            goal_x, goal_y, self.has_prev, self.com[0], self.com[1], dh, ex, ey,
-                                            np.ascontiguousarray(ir, dtype=np.float64), self.ir_left, self.ir_front,
-                                            self.robot.ir_trigger, self.robot.avoid_speed,
-                                            self.robot.max_wheel_speed, self.controller)
-        self.com = (com_x, com_y)
-        self.has_prev = True
-        self.prev_pose = pose
-        return left, right
 
 
 def run_stepped_trial(spec: TrialSpec, world: World | str, backend: str = "batch", robot: RobotModel | str = "moorebot",
