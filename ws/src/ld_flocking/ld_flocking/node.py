@@ -27,6 +27,7 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
@@ -212,7 +213,9 @@ def main(args: list[str] | None = None) -> int:
         print("ld_node: error: robot ids must be non-negative", file=sys.stderr)
         return 2
     rclpy.init(args=argv)
-    nodes = [LDNode(k, options.robot_model, enable_rosout=False) for k in ids]
+    # No rosout publisher and no type-description service per robot: fewer entities for the executor.
+    quiet = [Parameter("start_type_description_service", value=False)]
+    nodes = [LDNode(k, options.robot_model, enable_rosout=False, parameter_overrides=quiet) for k in ids]
     executor = make_executor(options.executor)
     for node in nodes:
         executor.add_node(node)

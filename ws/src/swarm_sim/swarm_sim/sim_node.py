@@ -138,6 +138,8 @@ class SimNode(Node):
         self.range_noise = 0.0
         self.bearing_noise = 0.0
         self.trial_start_ns = 0
+        self.go_wait_since = 0.0
+        self.last_tick = SimCycle()
         self.failed = np.zeros(self.n, dtype=np.bool_)
         self.wheels = np.zeros((self.n, 2))
         self.pending: set[int] = set()
@@ -147,6 +149,8 @@ class SimNode(Node):
         self.last_cmd = np.zeros(self.n)  # realtime: wall time of each robot's latest command
         self.latencies: list[float] = []  # s, sensor publication to command reception
         self.cycles_run = 0
+        self.go_waits: list[float] = []  # s, SimCycle published to CycleGo received (the trial manager's turn)
+        self.cmd_phases: list[float] = []  # s, inputs published to the last command received (the LD nodes' turn)
         self.watchdog_stops = 0
         self.clock_period = float(value("clock_period").value)
         self.clock_sent = 0.0  # perf_counter of the last /clock
@@ -229,6 +233,9 @@ class SimNode(Node):
         self.trial_start_ns = self.sim_ns
         self.running = True
         self.waiting_go = True
+        self.go_wait_since = time.perf_counter()
+        self.last_tick = SimCycle(cycle=0)
+        self.last_tick.header.stamp = to_stamp(self.sim_ns)
         self.last_cmd[:] = time.perf_counter()
         self._publish_clock()
         self._fill_pose_array(poses)
@@ -259,6 +266,7 @@ class SimNode(Node):
         if not self.waiting_go:
             return  # real time: failures only
         self.waiting_go = False
+        self.go_waits.append(time.perf_counter() - self.go_wait_since)
         self._sense_and_publish()
         if self.mode == "lockstep":
             self.pending = {i for i in range(self.n) if not self.failed[i]}
@@ -319,6 +327,7 @@ class SimNode(Node):
         self.wheels[robot, 1] = msg.right
         self.pending.discard(robot)
         if not self.pending:
+            self.cmd_phases.append(time.perf_counter() - self.published_at)
             self._step()
 
     def _step(self) -> None:
@@ -331,10 +340,11 @@ class SimNode(Node):
         now = time.perf_counter()
         if now - self.clock_sent >= self.clock_period:
             self._publish_clock()
-        self._fill_pose_array(after)
-        self.poses_pub.publish(self.pose_array)
+        if self.poses_pub.get_subscription_count():  # ground truth for recorders and viewers only
+            self._fill_pose_array(after)
+            self.poses_pub.publish(self.pose_array)
         tick = SimCycle()
-        tick.header.stamp = self.pose_array.header.stamp
+        tick.header.stamp = to_stamp(self.sim_ns)
         tick.header.frame_id = "world"
         tick.cycle = self.cycle
         tick.x = array.array("d", np.ascontiguousarray(after[:, 0]).tobytes())
@@ -343,6 +353,8 @@ class SimNode(Node):
         tick.stopped = array.array("I", self.stopped)
         self.stopped = []
         self.waiting_go = True
+        self.go_wait_since = time.perf_counter()
+        self.last_tick = tick
         self.cycle_pub.publish(tick)
 
     def _on_timer(self) -> None:
@@ -350,6 +362,11 @@ class SimNode(Node):
             return
         now = time.perf_counter()
         timeout = float(self.get_parameter("watchdog_timeout").value)
+        resend = float(self.get_parameter("resend_after").value)
+        if self.waiting_go and now - self.go_wait_since > resend:
+            self.go_wait_since = now  # the tick or its answer was lost (e.g. not yet matched): tick again
+            self.cycle_pub.publish(self.last_tick)
+            return
         if self.mode == "realtime":
             if self.waiting_go:
                 return  # the trial manager has not started the trial yet
@@ -374,7 +391,7 @@ class SimNode(Node):
                 self.failure_pub.publish(event)
             self.pending.clear()
             self._step()
-        elif late > float(self.get_parameter("resend_after").value) and not self.resent:
+        elif late > resend and not self.resent:
             self._sense_and_publish(only=set(self.pending))
 
     def _publish_stats(self) -> None:
@@ -383,7 +400,11 @@ class SimNode(Node):
         stats = {"cycles": self.cycle, "commands": int(latency.size),
                  "cmd_latency_ms_p50": float(np.percentile(latency, 50)) if latency.size else None,
                  "cmd_latency_ms_p99": float(np.percentile(latency, 99)) if latency.size else None,
-                 "watchdog_stops": int(self.watchdog_stops)}
+                 "watchdog_stops": int(self.watchdog_stops),
+                 "go_wait_ms_mean": 1e3 * float(np.mean(self.go_waits)) if self.go_waits else None,
+                 "cmd_phase_ms_mean": 1e3 * float(np.mean(self.cmd_phases)) if self.cmd_phases else None}
+        self.go_waits = []
+        self.cmd_phases = []
         self.latencies = []
         self.watchdog_stops = 0
         self.stats_pub.publish(String(data=json.dumps(stats)))

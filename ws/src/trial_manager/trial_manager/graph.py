@@ -33,6 +33,7 @@ class GraphConfig:
     record_dir: str = ""
     executor: str = "single"  # the LD host's executor: single (rclpy) or events (experimental C++)
     extra_sim: dict = field(default_factory=dict)
+    ld_processes: int = 1  # processes sharing the LD nodes (robots dealt round-robin)
     solo_robots: tuple[int, ...] = ()  # robots whose LD node runs in a process of its own (e.g. to kill it)
     log_dir: str = ""  # where each process's stdout/stderr go ('' = inherit)
 
@@ -63,10 +64,11 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
         "trial_manager": [python, "-m", "trial_manager.manager_node", *_ros_args(manager)],
     }
     shared = [k for k in range(robots) if k not in config.solo_robots]
-    if shared:
-        ids = ",".join(map(str, shared))
-        commands["ld_nodes"] = [python, "-m", "ld_flocking.node", "--ids", ids, "--executor", config.executor,
-                                *_ros_args(common)]
+    hosts = max(1, min(config.ld_processes, len(shared)))
+    for h in range(hosts if shared else 0):
+        ids = ",".join(map(str, shared[h::hosts]))
+        commands["ld_nodes" if hosts == 1 else f"ld_nodes_{h}"] = [
+            python, "-m", "ld_flocking.node", "--ids", ids, "--executor", config.executor, *_ros_args(common)]
     for k in config.solo_robots:
         commands[f"ld_node_{k}"] = [python, "-m", "ld_flocking.node", "--robot", str(k), *_ros_args(common)]
     return commands

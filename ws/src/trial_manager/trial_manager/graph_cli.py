@@ -37,7 +37,8 @@ def _graph_options(parser: argparse.ArgumentParser, world_default: str | None = 
     parser.add_argument("--watchdog", type=float, default=2.0,
                         help="stop a robot whose command is this many wall seconds late")
     parser.add_argument("--executor", default="single", choices=("single", "events"),
-                        help="executor of the LD nodes' process")
+                        help="executor of the LD nodes' processes")
+    parser.add_argument("--ld-processes", type=int, default=1, help="processes sharing the LD nodes")
 
 
 def _config(args: argparse.Namespace, world: str, record_dir: str = "", log_dir: str = ""):
@@ -49,8 +50,11 @@ def _config(args: argparse.Namespace, world: str, record_dir: str = "", log_dir:
         raise ValueError(f"--dt must be in [0.01, 1] s, got {args.dt}")
     if not 0.01 <= args.watchdog <= 600:
         raise ValueError(f"--watchdog must be in [0.01, 600] s, got {args.watchdog}")
+    if not 1 <= args.ld_processes <= 64:
+        raise ValueError(f"--ld-processes must be in [1, 64], got {args.ld_processes}")
     return GraphConfig(robots=args.robots, world=world, backend=args.backend, mode=args.mode, dt=args.dt,
-                       watchdog_timeout=args.watchdog, record_dir=record_dir, executor=args.executor, log_dir=log_dir)
+                       watchdog_timeout=args.watchdog, record_dir=record_dir, executor=args.executor, log_dir=log_dir,
+                       ld_processes=args.ld_processes)
 
 
 def _check_world(world: str) -> None:
@@ -190,8 +194,9 @@ def bench_ros(args: argparse.Namespace) -> dict[str, Any]:
         graph.stop()
     return {"realtime_factor": outcome.T / outcome.wall_s, "cmd_latency_ms_p50": stats.get("cmd_latency_ms_p50"),
             "cmd_latency_ms_p99": stats.get("cmd_latency_ms_p99"), "sim_s": outcome.T, "wall_s": outcome.wall_s,
-            "cycles": stats.get("cycles"), "watchdog_stops": stats.get("watchdog_stops"), "world": args.world,
-            "robots": len(outcome.robots), "backend": args.backend, "executor": args.executor,
+            "cycles": stats.get("cycles"), "go_wait_ms_mean": stats.get("go_wait_ms_mean"),
+            "cmd_phase_ms_mean": stats.get("cmd_phase_ms_mean"), "watchdog_stops": stats.get("watchdog_stops"), "world": args.world,
+            "robots": len(outcome.robots), "backend": args.backend, "executor": args.executor, "ld_processes": args.ld_processes,
             "cost": outcome.C, "completed": outcome.completed, "cpus": len(os.sched_getaffinity(0))}
 
 

@@ -126,6 +126,7 @@ class TrialManager(Node):
                                       taps=bool(self.get_parameter("record_dir").value))
         self.goal_handle = None
         self.trials = 0
+        self.last_go: CycleGo | None = None
         self.rejections = 0  # numbers the messages on ~/rejected (a client skips repeats)
 
     # ------------------------------------------------------------------ validation
@@ -318,6 +319,7 @@ class TrialManager(Node):
     def _go(self, stamp: int, cycle: int, failed: list[int], stop: bool) -> None:
         go = CycleGo(cycle=cycle, failed=failed, stop=stop)
         go.header.stamp = to_stamp(stamp)
+        self.last_go = go
         self.go_pub.publish(go)
 
     def _announce(self, robot: int, cause: str, stamp: int) -> None:
@@ -330,8 +332,13 @@ class TrialManager(Node):
         if book is None or self.done is None or self.done.done():
             return
         stamp = stamp_ns(msg.header.stamp)
-        if msg.cycle != book.step + 1 or stamp != self.start_ns + msg.cycle * int(round(self.dt * 1e9)):
+        if stamp != self.start_ns + msg.cycle * int(round(self.dt * 1e9)):
             return  # stale: another trial's tick
+        if msg.cycle == book.step and self.last_go is not None:
+            self.go_pub.publish(self.last_go)  # the simulator ticked again: our answer was lost
+            return
+        if msg.cycle != book.step + 1:
+            return
         self.last_tick = time.perf_counter()
         for robot in msg.stopped:
             book.fail(int(robot))
