@@ -28,18 +28,18 @@ from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
 from flocking_interfaces.action import RunTrial
 from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
 from ld_flocking.params import PARAM_NAMES, LDParams
 
-LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 MSG_FIELDS = dict(zip(PARAM_NAMES, ("v", "n", "c", "m", "k0", "k1", "k2", "p")))
 
 
-class TrialRejected(RuntimeError):
+class TrialRejected(ValueError):
     """The trial manager rejected a goal (the message says why) or aborted the trial."""
 
 
@@ -81,7 +81,8 @@ class TrialClient:
     def __init__(self, timeout: float = 30.0) -> None:
         self.timeout = timeout
         self.context = Context()
-        rclpy.init(context=self.context)
+        # No rclpy signal handlers: the calling script keeps its own Ctrl-C (KeyboardInterrupt).
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("trial_client", context=self.context, enable_rosout=False)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
