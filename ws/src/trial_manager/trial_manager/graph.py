@@ -34,7 +34,8 @@ class GraphConfig:
     executor: str = "single"  # the LD host's executor: single (rclpy) or events (experimental C++)
     extra_sim: dict = field(default_factory=dict)
     ld_processes: int = 1  # processes sharing the LD nodes (robots dealt round-robin)
-    solo_robots: tuple[int, ...] = ()  # robots whose LD node runs in a process of its own (e.g. to kill it)
+    solo_robots: tuple[int, ...] = ()
+    compose: bool = False  # simulator and trial manager in one process (one executor)  # robots whose LD node runs in a process of its own (e.g. to kill it)
     log_dir: str = ""  # where each process's stdout/stderr go ('' = inherit)
 
 
@@ -59,10 +60,13 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
     sim = dict(common, world=config.world, robots=robots, backend=config.backend, mode=config.mode, dt=config.dt,
                watchdog_timeout=config.watchdog_timeout, **config.extra_sim)
     manager = dict(common, world=config.world, robots=robots, dt=config.dt, record_dir=config.record_dir)
-    commands = {
-        "swarm_sim": [python, "-m", "swarm_sim.sim_node", *_ros_args(sim)],
-        "trial_manager": [python, "-m", "trial_manager.manager_node", *_ros_args(manager)],
-    }
+    if config.compose:
+        commands = {"sim_manager": [python, "-m", "trial_manager.graph", *_ros_args(dict(sim, **manager))]}
+    else:
+        commands = {
+            "swarm_sim": [python, "-m", "swarm_sim.sim_node", *_ros_args(sim)],
+            "trial_manager": [python, "-m", "trial_manager.manager_node", *_ros_args(manager)],
+        }
     shared = [k for k in range(robots) if k not in config.solo_robots]
     hosts = max(1, min(config.ld_processes, len(shared)))
     for h in range(hosts if shared else 0):
@@ -129,3 +133,31 @@ class Graph:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+def main_composed(args: list[str] | None = None) -> int:
+    """The simulator and the trial manager in one process and one executor (``GraphConfig.compose``)."""
+    import rclpy
+
+    from swarm_sim.sim_node import SimNode
+
+    from .manager_node import TrialManager
+
+    rclpy.init(args=args)
+    nodes = [SimNode(), TrialManager()]
+    executor = rclpy.executors.SingleThreadedExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main_composed())

@@ -39,6 +39,7 @@ def _graph_options(parser: argparse.ArgumentParser, world_default: str | None = 
     parser.add_argument("--executor", default="single", choices=("single", "events"),
                         help="executor of the LD nodes' processes")
     parser.add_argument("--ld-processes", type=int, default=1, help="processes sharing the LD nodes")
+    parser.add_argument("--compose", action="store_true", help="simulator and trial manager in one process")
 
 
 def _config(args: argparse.Namespace, world: str, record_dir: str = "", log_dir: str = ""):
@@ -54,7 +55,7 @@ def _config(args: argparse.Namespace, world: str, record_dir: str = "", log_dir:
         raise ValueError(f"--ld-processes must be in [1, 64], got {args.ld_processes}")
     return GraphConfig(robots=args.robots, world=world, backend=args.backend, mode=args.mode, dt=args.dt,
                        watchdog_timeout=args.watchdog, record_dir=record_dir, executor=args.executor, log_dir=log_dir,
-                       ld_processes=args.ld_processes)
+                       ld_processes=args.ld_processes, compose=args.compose)
 
 
 def _check_world(world: str) -> None:
@@ -196,7 +197,7 @@ def bench_ros(args: argparse.Namespace) -> dict[str, Any]:
             "cmd_latency_ms_p99": stats.get("cmd_latency_ms_p99"), "sim_s": outcome.T, "wall_s": outcome.wall_s,
             "cycles": stats.get("cycles"), "go_wait_ms_mean": stats.get("go_wait_ms_mean"),
             "cmd_phase_ms_mean": stats.get("cmd_phase_ms_mean"), "watchdog_stops": stats.get("watchdog_stops"), "world": args.world,
-            "robots": len(outcome.robots), "backend": args.backend, "executor": args.executor, "ld_processes": args.ld_processes,
+            "robots": len(outcome.robots), "backend": args.backend, "executor": args.executor, "ld_processes": args.ld_processes, "compose": args.compose,
             "cost": outcome.C, "completed": outcome.completed, "cpus": len(os.sched_getaffinity(0))}
 
 
