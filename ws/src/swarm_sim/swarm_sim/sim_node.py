@@ -281,7 +281,8 @@ class SimNode(Node):
         ir = self.physics.ir_readings()
         stamp = to_stamp(self.sim_ns)
         xs, ys, headings = poses[:, 0].tolist(), poses[:, 1].tolist(), poses[:, 2].tolist()
-        self.published_at = time.perf_counter()
+        if only is None:  # a re-send keeps the cycle's publication time (watchdog, latencies)
+            self.published_at = time.perf_counter()
         self.resent = only is not None
         for i, (_, ranges, bear_x, bear_y, gx, gy) in enumerate(readings):
             if only is not None and i not in only:
