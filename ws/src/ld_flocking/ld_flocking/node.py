@@ -2,7 +2,7 @@
 
 Subscribes (sensor QoS) to ``range_bearing``, ``goal_bearing``, ``ir`` and ``odom``; when all four
 inputs of one sensory cycle (same header stamp) have arrived it calls the core controller
-(``trial_manager.stepper.RobotController``, i.e. ``ld_flocking.law.ld_step``) once and publishes
+(``ld_flocking.controller.RobotController``, i.e. ``ld_flocking.law.ld_step``) once and publishes
 ``cmd_wheels``. Bearings are used as the unit vectors the message carries, or as cos/sin of the angles when it
 carries angles only.
 Told it has failed (``/trial/failures`` naming its robot) it commands zero until the next trial
@@ -33,6 +33,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from flocking_interfaces.msg import FailureEvent, GoalBearing, IrReadings, Odometry2D, RangeBearingArray, WheelSpeeds
 
+from .controller import RobotController
 from .params import PARAM_BOUNDS, PARAM_DESCRIPTIONS, PARAM_NAMES, LDParams, ParameterError, validate_value
 
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -60,9 +61,7 @@ class LDNode(Node):
 
     def __init__(self, robot_id: int, robot_model: str = "moorebot", **kwargs) -> None:
         super().__init__("ld_node", namespace=f"/robot_{robot_id}", **kwargs)
-        # The controller state lives in the core (imported late: trial_manager sits above this package).
         from swarm_sim.world import load_robot
-        from trial_manager.stepper import RobotController
 
         self.robot_id = robot_id
         self.declare_parameter("robot_id", robot_id, ParameterDescriptor(
