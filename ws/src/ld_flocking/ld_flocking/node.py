@@ -34,6 +34,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from flocking_interfaces.msg import FailureEvent, GoalBearing, IrReadings, Odometry2D, RangeBearingArray, WheelSpeeds
 
 from .controller import RobotController
+from .robot import load_robot
 from .params import PARAM_BOUNDS, PARAM_DESCRIPTIONS, PARAM_NAMES, LDParams, ParameterError, validate_value
 
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -61,8 +62,6 @@ class LDNode(Node):
 
     def __init__(self, robot_id: int, robot_model: str = "moorebot", **kwargs) -> None:
         super().__init__("ld_node", namespace=f"/robot_{robot_id}", **kwargs)
-        from swarm_sim.world import load_robot
-
         self.robot_id = robot_id
         self.declare_parameter("robot_id", robot_id, ParameterDescriptor(
             description="index of this robot in the swarm (namespace /robot_<robot_id>)", read_only=True))

@@ -2,7 +2,7 @@
 import pytest
 import yaml
 
-from swarm_sim.world import WorldError, list_worlds, load_robot, load_world
+from swarm_sim.world import WorldError, list_worlds, load_world
 
 GOOD = {
     "name": "tiny", "arena_side": 4.0, "robots": 3,
@@ -64,14 +64,3 @@ def test_not_yaml_unknown_world_and_missing_file(tmp_path):
         load_world("moon")
     with pytest.raises(WorldError, match="does not exist"):
         load_world(str(tmp_path / "none.yaml"))
-
-
-def test_robot_model_loads_and_validates(tmp_path):
-    robot = load_robot()
-    assert robot.radius == pytest.approx(0.12) and len(robot.ir_angles) == 4
-    path = tmp_path / "bot.yaml"
-    path.write_text(yaml.safe_dump({"name": "bot", "radius": 0.1, "wheel_base": 0.1, "max_wheel_speed": 0.2,
-                                    "avoid_speed": 0.1, "ir": {"angles_deg": [10, -10], "min_range": 0.1,
-                                                               "max_range": 0.8, "trigger_distance": 0.2}}))
-    with pytest.raises(WorldError, match="angles_deg: expected a list of 4"):
-        load_robot(str(path))
