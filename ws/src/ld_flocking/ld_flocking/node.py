@@ -35,6 +35,7 @@ from flocking_interfaces.msg import FailureEvent, GoalBearing, IrReadings, Odome
 
 from .controller import RobotController
 from .robot import load_robot
+from .spin import spin_nodes
 from .params import PARAM_BOUNDS, PARAM_DESCRIPTIONS, PARAM_NAMES, LDParams, ParameterError, validate_value
 
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -214,18 +215,7 @@ def main(args: list[str] | None = None) -> int:
     # No rosout publisher and no type-description service per robot: fewer entities for the executor.
     quiet = [Parameter("start_type_description_service", value=False)]
     nodes = [LDNode(k, options.robot_model, enable_rosout=False, parameter_overrides=quiet) for k in ids]
-    executor = make_executor(options.executor)
-    for node in nodes:
-        executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_nodes(nodes, make_executor(options.executor))
 
 
 if __name__ == "__main__":

@@ -39,6 +39,7 @@ from ld_flocking.params import PARAM_BOUNDS
 from flocking_interfaces.msg import (CycleGo, FailureEvent, GoalBearing, IrReadings, Odometry2D, RangeBearingArray, SimCycle,
                                      WheelSpeeds)
 from flocking_interfaces.srv import Reposition
+from ld_flocking.spin import spin_nodes
 
 from .backends import BACKENDS, make_backend
 from .geometry import start_poses
@@ -431,16 +432,7 @@ def main(args: list[str] | None = None) -> int:
         print(f"swarm_sim: error: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_nodes([node])
 
 
 if __name__ == "__main__":

@@ -143,20 +143,10 @@ def main_composed(args: list[str] | None = None) -> int:
 
     from .manager_node import TrialManager
 
+    from ld_flocking.spin import spin_nodes
+
     rclpy.init(args=args)
-    nodes = [SimNode(), TrialManager()]
-    executor = rclpy.executors.SingleThreadedExecutor()
-    for node in nodes:
-        executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_nodes([SimNode(), TrialManager()])
 
 
 if __name__ == "__main__":

@@ -18,17 +18,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import rclpy
-from action_msgs.msg import GoalStatus
-from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, ParameterValue, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -42,9 +39,9 @@ from std_msgs.msg import String
 from flocking_interfaces.action import RunTrial
 from flocking_interfaces.msg import CycleGo, FailureEvent, RobotOutcome, SimCycle, TrialStatus
 from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
-from ld_flocking.params import PARAM_NAMES, LDParams, ParameterError
+from ld_flocking.params import PARAM_NAMES, LDParams
+from ld_flocking.spin import spin_nodes
 from swarm_sim.sim_node import float_param, int_param, load_sized_world, stamp_ns, to_stamp
-from swarm_sim.world import WorldError
 
 from .engine import MAX_TIMEOUT, SpecError, TrialSpec
 from .recorder import TrialRecorder
@@ -397,17 +394,7 @@ class TrialManager(Node):
 
 def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args)
-    node = TrialManager()
-    executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_nodes([TrialManager()])
 
 
 if __name__ == "__main__":
