@@ -15,7 +15,7 @@ if str(HERE) not in sys.path:  # worker processes inherit sys.path (spawn) and R
 import test_optimize_synthetic as synth  # noqa: E402
 
 from trial_manager.optimize.backends import InlineBackend, ProcessBackend, RayBackend  # noqa: E402
-from trial_manager.optimize.experiment import experiment_from_dict, load_experiment  # noqa: E402
+from trial_manager.optimize.experiment import experiment_from_dict  # noqa: E402
 from trial_manager.optimize.runner import ExperimentRunner, run_experiment  # noqa: E402
 from trial_manager.optimize.store import ResultStore, StoreError  # noqa: E402
 

@@ -9,13 +9,12 @@ return status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import List, Optional, Sequence
+from typing import Optional, Sequence
 
 __all__ = ["register", "main", "bench_optimize", "cmd_optimize", "cmd_report"]
 

@@ -292,7 +292,7 @@ def write_report(db_path: Union[str, Path], out_dir: Union[str, Path], experimen
         plt.close(fig)
         lines += ["![frequency curves, all parameters](freq_all.png)", "",
                   "Fig. 6 (N): ![N](freq_N.png) Fig. 7 (P): ![P](freq_P.png)", ""]
-        lines += [f"Per-parameter figures: " + ", ".join(f"[{p}](freq_{p}.png)" for p in params), ""]
+        lines += ["Per-parameter figures: " + ", ".join(f"[{p}](freq_{p}.png)" for p in params), ""]
         if anova_rows:
             lines += [f"### Pointwise one-way ANOVA between conditions (p < {ANOVA_P})", "",
                       "At every design point, the runs' frequencies of the conditions are compared "
