@@ -9,6 +9,8 @@ depends only on its spec.
 
 from __future__ import annotations
 
+import abc
+
 import concurrent.futures as cf
 import importlib
 import multiprocessing
@@ -73,13 +75,14 @@ def eval_chunk(evaluate: Evaluate, world: str, specs: List[Any]) -> List[ResultR
     return [result_row(r) for r in results]
 
 
-class Backend:
+class Backend(abc.ABC):
     """Runs chunks of specs; ``submit`` returns a future of result rows, ``wait`` some done ones."""
 
     workers = 1
 
+    @abc.abstractmethod
     def submit(self, world: str, specs: List[Any]) -> cf.Future:
-        raise NotImplementedError
+        """Start evaluating ``specs`` of ``world``; the future resolves to their result rows."""
 
     def wait(self, futures: Iterable[cf.Future]) -> Set[cf.Future]:
         done, _ = cf.wait(list(futures), return_when=cf.FIRST_COMPLETED)

@@ -13,6 +13,8 @@ trial a decision needs is in. Results depend only on the keys' seeds, never on t
 
 from __future__ import annotations
 
+import abc
+
 import math
 from typing import Any, Dict, Generator, List, Mapping, Optional, Sequence, Tuple
 
@@ -56,7 +58,7 @@ def eval_stats(rows: Sequence[ResultRow]) -> dict:
     }
 
 
-class OptimisationRun:
+class OptimisationRun(abc.ABC):
     """Shared machinery: a sequential main line (a generator of request blocks) plus any number of
     side evaluations that run alongside it."""
 
@@ -166,13 +168,13 @@ class OptimisationRun:
 
     # ------------------------------------------------------------------ to override
 
+    @abc.abstractmethod
     def _mainline(self) -> Generator[Block, Dict[TrialKey, ResultRow], None]:
-        raise NotImplementedError
-        yield {}  # pragma: no cover
+        """The run's sequence of trial blocks (racing cycles, or a baseline's suggestions)."""
 
+    @abc.abstractmethod
     def summary(self) -> dict:
         """JSON-ready state of the run (what the store keeps and the report reads)."""
-        raise NotImplementedError
 
     def best_cost(self) -> float:
         """Lowest evaluated mean cost so far (inf before the first evaluation)."""
