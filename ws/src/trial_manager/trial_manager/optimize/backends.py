@@ -10,7 +10,6 @@ depends only on its spec.
 from __future__ import annotations
 
 import abc
-
 import concurrent.futures as cf
 import importlib
 import multiprocessing

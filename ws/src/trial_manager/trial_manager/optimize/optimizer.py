@@ -14,7 +14,6 @@ trial a decision needs is in. Results depend only on the keys' seeds, never on t
 from __future__ import annotations
 
 import abc
-
 import math
 from typing import Any, Dict, Generator, List, Mapping, Optional, Sequence, Tuple
 
