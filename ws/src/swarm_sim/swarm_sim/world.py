@@ -54,6 +54,14 @@ def _area(data: Any, where: str, side: float) -> tuple[float, float, float, floa
     return (x0, y0, x0 + size, y0 + size)
 
 
+def _optional_list(data: dict[str, Any], key: str, source: str) -> list[Any]:
+    """``data[key]`` as a list; an absent or empty key gives []."""
+    value = data.get(key) or []
+    if not isinstance(value, list):
+        raise WorldError(f"{source}: {key}: expected a list, got {type(value).__name__}")
+    return value
+
+
 def _circle_hits_box(x: float, y: float, r: float, box: tuple[float, float, float, float]) -> bool:
     nearest_x = min(max(x, box[0]), box[2])
     nearest_y = min(max(y, box[1]), box[3])
@@ -83,10 +91,7 @@ def _world_from_dict(data: Any, source: str) -> World:
     goal = _area(_get(data, "goal_area", source), f"{source}: goal_area", side)
 
     cylinders = []
-    raw_cylinders = data.get("cylinders") or []
-    if not isinstance(raw_cylinders, list):
-        raise WorldError(f"{source}: cylinders: expected a list, got {type(raw_cylinders).__name__}")
-    for index, item in enumerate(raw_cylinders):
+    for index, item in enumerate(_optional_list(data, "cylinders", source)):
         where = f"{source}: cylinders[{index}]"
         item = _mapping(item, where)
         x = _number(_get(item, "x", where), f"{where}.x")
@@ -99,10 +104,7 @@ def _world_from_dict(data: Any, source: str) -> World:
         cylinders.append((x, y, radius))
 
     segments = []
-    raw_segments = data.get("segments") or []
-    if not isinstance(raw_segments, list):
-        raise WorldError(f"{source}: segments: expected a list, got {type(raw_segments).__name__}")
-    for index, item in enumerate(raw_segments):
+    for index, item in enumerate(_optional_list(data, "segments", source)):
         where = f"{source}: segments[{index}]"
         item = _mapping(item, where)
         x1, y1 = _point(_get(item, "start", where), f"{where}.start")

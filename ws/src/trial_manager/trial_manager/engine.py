@@ -10,7 +10,6 @@ composition or thread count.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -334,7 +333,3 @@ class BatchEngine:
                                    failed_at=failed_at, entered_at=entered_at, path_length=path[index].copy(),
                                    trajectory=trajectory))
         return out
-
-
-def default_threads() -> int:
-    return len(os.sched_getaffinity(0))

@@ -126,14 +126,7 @@ class BaselineRun(OptimisationRun):
     def summary(self) -> dict:
         """Budget, evaluations at checkpoints, noisy best-so-far trace, final incumbent."""
         return {
-            "method": self.method,
-            "condition": self.condition.name,
-            "base_condition": self.condition.base_name,
-            "world": self.condition.world,
-            "theta": self.condition.theta,
-            "controller": self.condition.controller,
-            "run": self.run,
-            "done": self.done,
+            **self._summary_head(),
             "budget": self.budget,
             "trials_per_suggestion": self.per_suggestion,
             "trials_used": self.trials_used,

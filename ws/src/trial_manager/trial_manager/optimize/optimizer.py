@@ -171,6 +171,19 @@ class OptimisationRun(abc.ABC):
     def _mainline(self) -> Generator[Block, Dict[TrialKey, ResultRow], None]:
         """The run's sequence of trial blocks (racing cycles, or a baseline's suggestions)."""
 
+    def _summary_head(self) -> dict:
+        """The fields every run's summary starts with: method, condition, world, run, done."""
+        return {
+            "method": self.method,
+            "condition": self.condition.name,
+            "base_condition": self.condition.base_name,
+            "world": self.condition.world,
+            "theta": self.condition.theta,
+            "controller": self.condition.controller,
+            "run": self.run,
+            "done": self.done,
+        }
+
     @abc.abstractmethod
     def summary(self) -> dict:
         """JSON-ready state of the run (what the store keeps and the report reads)."""
@@ -248,14 +261,7 @@ class RacingRun(OptimisationRun):
             ev = self.evals.get(rec["cycle"])
             cycles.append({**rec, "eval": None if ev is None else ev["stats"]})
         return {
-            "method": self.method,
-            "condition": self.condition.name,
-            "base_condition": self.condition.base_name,
-            "world": self.condition.world,
-            "theta": self.condition.theta,
-            "controller": self.condition.controller,
-            "run": self.run,
-            "done": self.done,
+            **self._summary_head(),
             "cycles_done": self.cycle,
             "trials_used": self.trials_used,
             "trials_evaluated": self.trials_told,
