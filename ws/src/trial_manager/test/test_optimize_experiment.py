@@ -34,6 +34,7 @@ def test_shipped_experiments_load():
     beyond = load_experiment("beyond")
     assert {c.controller for c in beyond.conditions} == {"ld", "centring", "boids"}
     assert len(beyond.conditions) == 12 and beyond.baselines.budget == "match"
+    assert [c.name for c in beyond.conditions if beyond.baselines.applies_to(c)] == ["Obs1NF", "Obs1F", "Obs2NF", "Obs2F"]
 
 
 def test_good_dict_and_grid_forms():
@@ -78,6 +79,9 @@ def bad(path, value):
     (("runs",), 0, "runs: must be >= 1"),
     (("seed",), KeyError, "seed: missing"),
     (("controllers",), ["ld", "pid"], "controllers[1]"),
+    (("baselines",), {"methods": ["tpe"], "controllers": ["boids"]}, "baselines.controllers[0]: controller 'boids' is not one"),
+    (("baselines",), {"methods": ["tpe"], "controllers": []}, "baselines.controllers: expected a non-empty list"),
+    (("baselines",), {"methods": ["cmaes"]}, "baselines.methods[0]: unknown method 'cmaes'"),
     (("colour",), "red", "top level: unknown field(s) colour"),
 ])
 def test_bad_experiment_names_the_field(path, value, field):

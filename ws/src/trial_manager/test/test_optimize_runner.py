@@ -185,9 +185,12 @@ def test_report_from_a_results_database(tmp_path):
     from trial_manager.optimize.report import write_report
 
     exp = experiment(runs=2, controllers=["ld", "boids"],
-                     baselines={"methods": ["tpe", "random"], "budget": "match", "trials_per_suggestion": 4, "batch": 4})
+                     baselines={"methods": ["tpe", "random"], "budget": "match", "trials_per_suggestion": 4, "batch": 4,
+                                "controllers": ["ld"]})
     db = tmp_path / "r.sqlite"
     run(exp, db)
+    runs = snapshot(db, "syn")[1]
+    assert {(c, m) for c, _, m in runs if m != "race"} == {(c, m) for c in ("Obs1NF", "Obs2F") for m in ("tpe", "random")}
     md = write_report(db, tmp_path / "rep")
     text = md.read_text()
     for needle in ("Per-cycle performance (Fig. 5)", "frequency curves", "Pointwise one-way ANOVA",

@@ -42,7 +42,7 @@ _TOP_KEYS = {
 }
 _OPT_KEYS = {"cycles", "eta", "gamma", "epsilon", "max_iterations", "eval_trials", "quantile"}
 _COND_KEYS = {"name", "world", "theta", "controller"}
-_BASE_KEYS = {"methods", "budget", "trials_per_suggestion", "batch", "checkpoints"}
+_BASE_KEYS = {"methods", "budget", "trials_per_suggestion", "batch", "checkpoints", "controllers"}
 _RUNNER_KEYS = {"chunk_size", "lookahead"}
 
 
@@ -70,6 +70,7 @@ class BaselineConfig:
     (condition, run) used. Each suggestion is scored by the mean cost of ``trials_per_suggestion``
     trials; ``batch`` suggestions are asked at once; the incumbent is evaluated with ``eval_trials``
     trials at ``checkpoints`` evenly spaced budgets ("match": at the racing run's cycle ends).
+    ``controllers``: the controllers whose conditions get baselines (empty = all of them).
     """
 
     methods: Tuple[str, ...]
@@ -77,6 +78,11 @@ class BaselineConfig:
     trials_per_suggestion: int = 5
     batch: int = 8
     checkpoints: int = 10
+    controllers: Tuple[str, ...] = ()
+
+    def applies_to(self, condition: "Condition") -> bool:
+        """Whether ``condition`` gets baseline runs."""
+        return not self.controllers or condition.controller in self.controllers
 
 
 @dataclass(frozen=True)
@@ -137,6 +143,7 @@ class Experiment:
                 "trials_per_suggestion": self.baselines.trials_per_suggestion,
                 "batch": self.baselines.batch,
                 "checkpoints": self.baselines.checkpoints,
+                **({"controllers": list(self.baselines.controllers)} if self.baselines.controllers else {}),
             },
         }
 
@@ -415,7 +422,15 @@ def experiment_from_dict(
         tps = _int(b.get("trials_per_suggestion", 5), source, "baselines.trials_per_suggestion", 1)
         batch = _int(b.get("batch", 8), source, "baselines.batch", 1)
         checkpoints = _int(b.get("checkpoints", 10), source, "baselines.checkpoints", 1)
-        baselines = BaselineConfig(tuple(methods_raw), budget, tps, batch, checkpoints)
+        ctrl_raw = b.get("controllers", list(controllers))
+        if not isinstance(ctrl_raw, list) or not ctrl_raw:
+            raise _fail(source, "baselines.controllers", f"expected a non-empty list out of {controllers}, got {ctrl_raw!r}")
+        for i, c in enumerate(ctrl_raw):
+            if c not in controllers:
+                raise _fail(source, f"baselines.controllers[{i}]",
+                            f"controller {c!r} is not one of the experiment's controllers ({', '.join(controllers)})")
+        base_ctrls = () if set(ctrl_raw) == set(controllers) else tuple(c for c in controllers if c in ctrl_raw)
+        baselines = BaselineConfig(tuple(methods_raw), budget, tps, batch, checkpoints, base_ctrls)
 
     runner = _mapping(data.get("runner", {}) or {}, source, "runner")
     _check_keys(runner, _RUNNER_KEYS, source, "runner")

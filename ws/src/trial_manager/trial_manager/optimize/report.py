@@ -361,6 +361,8 @@ def write_report(db_path: Union[str, Path], out_dir: Union[str, Path], experimen
         curves: Dict[str, Dict[str, Tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
         rows = []
         for cond, rs in by_cond.items():
+            if not any(b["condition"] == cond for b in baselines):
+                continue
             per_method: Dict[str, List[List[Tuple[float, float]]]] = {"race": []}
             for r in rs:
                 per_method["race"].append([(c["cum_race_trials"], c["eval"]["mean_C"]) for c in r["cycles"] if c.get("eval")])

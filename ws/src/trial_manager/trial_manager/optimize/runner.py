@@ -115,7 +115,7 @@ class ExperimentRunner:
         for cond in self.conditions:
             for run in range(self.n_runs):
                 self._add(RacingRun(exp, cond, run, self.lookahead))
-                if exp.baselines is not None:
+                if exp.baselines is not None and exp.baselines.applies_to(cond):
                     if exp.baselines.budget == "match":
                         self._deferred[(cond.name, run, "race")] = list(exp.baselines.methods)
                     else:
