@@ -6,6 +6,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 HERE = Path(__file__).resolve().parent
@@ -194,7 +195,7 @@ def test_report_from_a_results_database(tmp_path):
     md = write_report(db, tmp_path / "rep")
     text = md.read_text()
     for needle in ("Per-cycle performance (Fig. 5)", "frequency curves", "Pointwise one-way ANOVA",
-                   "Final optimised parameter sets", "Controllers compared", "Optuna TPE", "Trials used and wall time"):
+                   "Final optimised parameter sets", "How the races ended", "Controllers compared", "Optuna TPE", "Trials used and wall time"):
         assert needle in text
     for png in ["fig5_performance.png", "freq_all.png", "controllers.png", "baselines.png"] + \
                [f"freq_{p}.png" for p in ("V", "N", "C", "M", "K0", "K1", "K2", "P")]:
@@ -234,3 +235,32 @@ def test_auto_lookahead_depends_on_the_number_of_racing_runs(tmp_path):
         assert ExperimentRunner(exp, store).lookahead == 2  # 2 conditions x 2 runs
         assert ExperimentRunner(exp, store, runs=1, conditions=["Obs1NF"]).lookahead == 8
         assert ExperimentRunner(exp, store, lookahead=3).lookahead == 3
+
+
+def test_race_endings_recompute_the_critical_difference(tmp_path):
+    """Diagnostics: every race is listed; for a capped race D/|P_max| equals the Tukey critical
+    difference over its final active points, recomputed here from the stored trials."""
+    from trial_manager.optimize.diagnostics import race_endings, summarise_endings
+    from trial_manager.optimize.tukey import critical_difference
+
+    exp = experiment(runs=1, conditions=[BASE["conditions"][0]])
+    db = tmp_path / "d.sqlite"
+    run(exp, db)
+    endings = race_endings(db, "syn", exp.gamma)
+    with ResultStore(db, readonly=True) as s:
+        race_run = s.runs("syn", "race")[0]
+        capped = [r for r in race_run["races"] if r["cap_hit"]]
+        assert capped, "the synthetic objective should produce ties"
+        r = capped[0]
+        rows = [[-t["C"] for t in sorted(s.trials("syn", method="race", cycle=r["cycle"], phase=r["param"], point=i),
+                                         key=lambda t: t["iteration"])] for i in r["final_active"]]
+    assert len(endings) == len(race_run["races"]) == 16
+    assert sum(e["cap_hit"] for e in endings) == len(capped) == race_run["cap_hits"]
+    mat = np.array(rows)
+    expected = critical_difference(mat, exp.gamma) / abs(mat.mean(axis=1).max())
+    first_capped = next(e for e in endings if e["cap_hit"])
+    assert first_capped["d_over_pmax"] == pytest.approx(expected, rel=1e-12)
+    summary = summarise_endings(endings, exp.eta, exp.max_iterations)["Obs1NF"]
+    assert summary["races"] == 16 and summary["capped"] == len(capped)
+    assert summary["iterations_needed_median"] == pytest.approx(
+        exp.max_iterations * (summary["ratio_median"] / exp.eta) ** 2)

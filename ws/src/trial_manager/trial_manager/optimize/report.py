@@ -188,6 +188,35 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> List[str]:
     return out + [""]
 
 
+def _racing_section(db_path: Path, name: str, cfg: dict, cond_order: Sequence[str]) -> List[str]:
+    """How the races ended, and how far the eta rule was from firing (``diagnostics``)."""
+    from .diagnostics import race_endings, summarise_endings
+
+    eta, cap = float(cfg["eta"]), int(cfg["max_iterations"])
+    summary = summarise_endings(race_endings(db_path, name, float(cfg["gamma"]), cfg.get("quantile", "fast")), eta, cap)
+    if not summary:
+        return []
+    rows = []
+    for cond in sorted(summary, key=lambda c: cond_order.index(c) if c in cond_order else 99):
+        s = summary[cond]
+        early = s["early"]
+        rows.append([
+            cond, str(s["races"]), f"{s['capped']} ({100.0 * s['capped'] / max(1, s['races']):.0f} %)",
+            f"{np.median(early):.0f}" if early else "-", _fmt(s["mean_eliminated"], 2), _fmt(s["mean_final_active_capped"], 2),
+            f"{_fmt(s['ratio_median'], 2)} ({_fmt(s['ratio_q1'], 2)}-{_fmt(s['ratio_q3'], 2)})",
+            f"{s['iterations_needed_median']:.0f}" if math.isfinite(s["iterations_needed_median"]) else "-",
+        ])
+    lines = ["## How the races ended", "",
+             "A race ends early only when one point is left. The eta rule removes every other point at once "
+             f"when the Tukey critical difference D falls below eta x |P_max| (eta = {eta}); for each race that hit "
+             f"the cap ({cap} iterations), D over its final active points is recomputed from the stored trials. "
+             "D shrinks about as 1/sqrt(iterations), so the last column is the iterations the median capped race "
+             f"would have needed before the eta rule could end it: {cap} x (median ratio / eta)^2.", ""]
+    lines += _table(["condition", "races", "hit the cap", "median iterations of early ends", "points removed per race",
+                     "points left at the cap", "D / \\|P_max\\| at the cap: median (quartiles)", "iterations the eta rule needs"], rows)
+    return lines
+
+
 def write_report(db_path: Union[str, Path], out_dir: Union[str, Path], experiment: Optional[str] = None) -> Path:
     """Write ``report.md`` and its PNG figures into ``out_dir``; returns the Markdown's path."""
     db_path = Path(db_path)
@@ -254,6 +283,8 @@ def write_report(db_path: Union[str, Path], out_dir: Union[str, Path], experimen
         "of points removed meanwhile). A race that hits the iteration cap picks the best mean of its active points.",
         "",
     ]
+
+    lines += _racing_section(db_path, name, cfg, cond_order)
 
     # ---------------------------------------------------------------- Fig. 5
     if by_cond:
