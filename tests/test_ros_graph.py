@@ -140,6 +140,29 @@ def test_fidelity_with_batch_engine(graph, world_file):
     client.set_ld_parameters(**LDParams.default().as_dict())
 
 
+def test_goal_without_parameters_runs_and_records_the_nodes_own(graph, world_file):
+    """A goal without parameters runs with the LD nodes' ROS parameters, and the record says so."""
+    from ld_flocking.params import LDParams
+    from trial_manager.engine import BatchEngine, TrialSpec
+
+    _, client, record = graph
+    params = LDParams.default().replace(V=0.25, N=3)
+    try:
+        assert all(r.success for r in client.set_ld_parameters(V=0.25, N=3))
+        expected = BatchEngine(world_file).run([TrialSpec(params=params, theta=0.0, seed=7, timeout=TRIAL_TIMEOUT)])[0]
+        outcome = client.run_trial(world=world_file, theta=0.0, seed=7, timeout=TRIAL_TIMEOUT)
+        assert outcome.C == pytest.approx(expected.C, rel=1e-6)
+        line = json.loads((record / "results.jsonl").read_text(encoding="utf-8").splitlines()[-1])
+        assert line["params_source"] == "nodes" and line["params"] == params.as_dict()
+        # robots that disagree: the record lists each robot's set
+        assert all(r.success for r in client.set_ld_parameters(robots=[1], V=0.2))
+        client.run_trial(world=world_file, theta=0.0, seed=7, timeout=TRIAL_TIMEOUT)
+        line = json.loads((record / "results.jsonl").read_text(encoding="utf-8").splitlines()[-1])
+        assert line["params"] is None and [p["V"] for p in line["params_by_robot"]] == [0.25, 0.2, 0.25, 0.25, 0.25]
+    finally:
+        client.set_ld_parameters(**LDParams.default().as_dict())
+
+
 def test_bad_input_refused_and_graph_stays_up(graph, world_file):
     from trial_manager.client import TrialClient, TrialRejected
 

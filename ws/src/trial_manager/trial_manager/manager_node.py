@@ -11,7 +11,9 @@ rejected; the reason is logged and published on ``/trial_manager/rejected`` (std
 "<number>: <reason>", numbered from 1), since an action rejection carries no text.
 Each trial is recorded as a rosbag2 MCAP bag under ``record_dir`` (topics ``/sim/poses``,
 ``/robot_<k>/cmd_wheels``, ``/trial/failures``, ``/trial/status``, ``/trial/result``) and appended
-as one JSON line to ``record_dir/results.jsonl``.
+as one JSON line to ``record_dir/results.jsonl``, with the LD parameters that ran: the goal's
+(``params_source: goal``) or, for a goal without them, those read from the LD nodes (``nodes``;
+``params`` is None and ``params_by_robot`` lists them when the robots disagree).
 """
 from __future__ import annotations
 
@@ -26,7 +28,7 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
@@ -72,6 +74,19 @@ def parameter_messages(params: LDParams) -> list[ParameterMsg]:
     return out
 
 
+def params_from_values(values: list[ParameterValue]) -> dict[str, float]:
+    """LD parameters from a GetParameters answer in PARAM_NAMES order (raises TrialError if one is unset)."""
+    out = {}
+    for name, value in zip(PARAM_NAMES, values):
+        if value.type == ParameterType.PARAMETER_INTEGER:
+            out[name] = float(value.integer_value)
+        elif value.type == ParameterType.PARAMETER_DOUBLE:
+            out[name] = float(value.double_value)
+        else:
+            raise TrialError(f"LD parameter {name} is not set on the node")
+    return out
+
+
 class TrialError(RuntimeError):
     """A trial could not be run (the simulator or an LD node did not answer)."""
 
@@ -105,10 +120,10 @@ class TrialManager(Node):
         self.create_service(Reposition, "/reposition", self._on_reposition)
         self.create_service(InjectFailure, "/inject_failure", self._on_inject)
         self.create_service(SetFailureRate, "/set_failure_rate", self._on_set_rate)
-        self.param_clients: dict[int, object] = {}
+        self.robot_clients: dict[tuple[str, int], object] = {}
         for k in range(self._graph_robots(self.get_parameter("world").value)):  # made now: matched before use
-            self.param_clients[k] = self.create_client(SetParameters, f"/robot_{k}/ld_node/set_parameters",
-                                                       callback_group=self.client_group)
+            self._robot_client("set_parameters", k)
+            self._robot_client("get_parameters", k)
         self.action = ActionServer(self, RunTrial, "/run_trial", execute_callback=self._execute,
                                    goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
 
@@ -127,6 +142,15 @@ class TrialManager(Node):
         self.rejections = 0  # numbers the messages on ~/rejected (a client skips repeats)
 
     # ------------------------------------------------------------------ validation
+    def _robot_client(self, service: str, k: int):
+        """The client of robot ``k``'s LD node ``set_parameters`` or ``get_parameters`` service."""
+        key = (service, k)
+        if key not in self.robot_clients:
+            kind = SetParameters if service == "set_parameters" else GetParameters
+            self.robot_clients[key] = self.create_client(kind, f"/robot_{k}/ld_node/{service}",
+                                                         callback_group=self.client_group)
+        return self.robot_clients[key]
+
     def _graph_robots(self, world_name: str) -> int:
         return self.robot_count or load_sized_world(world_name, 0).robots
 
@@ -207,7 +231,10 @@ class TrialManager(Node):
             spec, world, name = self.validate_goal(goal_handle.request)
             if goal_handle.request.use_parameters:
                 await self._set_ld_parameters(spec.params, world.robots)
-            await self._run(goal_handle, spec, world, name, result)
+                record = {"params_source": "goal", "params": spec.params.as_dict()}
+            else:
+                spec, record = await self._node_parameters(spec, world.robots)
+            await self._run(goal_handle, spec, world, name, result, record)
         except (TrialError, ValueError, OSError) as error:
             result.message = str(error)
             self.get_logger().error(f"trial aborted: {error}")
@@ -225,23 +252,34 @@ class TrialManager(Node):
             goal_handle.succeed()
         return result
 
-    async def _set_ld_parameters(self, params: LDParams, robots: int) -> None:
+    async def _call_robots(self, service: str, request, robots: int) -> list:
+        """Call one LD-node parameter service on robots 0..robots-1 at once; their answers."""
         futures = []
         for k in range(robots):
-            client = self.param_clients.get(k)
-            if client is None:
-                client = self.param_clients[k] = self.create_client(SetParameters, f"/robot_{k}/ld_node/set_parameters",
-                                                                    callback_group=self.client_group)
+            client = self._robot_client(service, k)
             if not await self._service_ready(client):
-                raise TrialError(f"LD node of robot {k} is not available (/robot_{k}/ld_node/set_parameters)")
-            futures.append(client.call_async(SetParameters.Request(parameters=parameter_messages(params))))
-        for k, future in enumerate(futures):
-            answer = await future
+                raise TrialError(f"LD node of robot {k} is not available (/robot_{k}/ld_node/{service})")
+            futures.append(client.call_async(request))
+        return [await future for future in futures]
+
+    async def _set_ld_parameters(self, params: LDParams, robots: int) -> None:
+        request = SetParameters.Request(parameters=parameter_messages(params))
+        for k, answer in enumerate(await self._call_robots("set_parameters", request, robots)):
             bad = [r.reason for r in answer.results if not r.successful]
             if bad:
                 raise TrialError(f"robot {k} refused the LD parameters: {bad[0]}")
 
-    async def _run(self, goal_handle, spec: TrialSpec, world, name: str, result: RunTrial.Result) -> None:
+    async def _node_parameters(self, spec: TrialSpec, robots: int) -> tuple[TrialSpec, dict]:
+        """A goal without parameters runs with the LD nodes' own: read them for the record.
+        Unanimous nodes give ``params``; otherwise ``params`` is None and ``params_by_robot`` lists them."""
+        answers = await self._call_robots("get_parameters", GetParameters.Request(names=list(PARAM_NAMES)), robots)
+        by_robot = [params_from_values(list(a.values)) for a in answers]
+        if all(p == by_robot[0] for p in by_robot):
+            return dataclasses.replace(spec, params=LDParams.from_mapping(by_robot[0])), {
+                "params_source": "nodes", "params": by_robot[0]}
+        return spec, {"params_source": "nodes", "params": None, "params_by_robot": by_robot}
+
+    async def _run(self, goal_handle, spec: TrialSpec, world, name: str, result: RunTrial.Result, record: dict) -> None:
         if not await self._service_ready(self.sim_reposition):
             raise TrialError("the simulator's /swarm_sim/reposition service is not available")
         record_dir = self.get_parameter("record_dir").value
@@ -285,7 +323,7 @@ class TrialManager(Node):
         if goal_handle.is_cancel_requested:
             result.message = "canceled"
         summary = {"world": world.name, "seed": int(spec.seed), "theta": spec.theta, "timeout": spec.timeout,
-                   "params": spec.params.as_dict(), "T": outcome.T, "D": outcome.D, "I": outcome.I, "C": outcome.C,
+                   **record, "T": outcome.T, "D": outcome.D, "I": outcome.I, "C": outcome.C,
                    "completed": outcome.completed, "failures": outcome.failures, "cycles": book.step,
                    "wall_s": wall, "realtime_factor": outcome.T / wall if wall > 0 else 0.0,
                    "failed_at": [None if not np.isfinite(v) else float(v) for v in outcome.failed_at],
