@@ -247,3 +247,22 @@ def test_killed_ld_node_is_stopped_by_watchdog(ros_env, world_file, tmp_path, mo
     finally:
         client.close()
         graph.stop()
+
+
+def test_realtime_mode_runs_at_wall_clock_pace(ros_env, world_file, tmp_path, monkeypatch):
+    """Real time: the simulator steps every dt of wall time with the latest commands, the robots
+    drive, and the trial is scored (paper-style flocking on a clock, as on the real robots)."""
+    from trial_manager.graph import GraphConfig
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(1 + (int(os.environ["ROS_DOMAIN_ID"]) + 25) % 100))
+    config = GraphConfig(world=world_file, log_dir=str(tmp_path / "logs"), mode="realtime", watchdog_timeout=1.0)
+    graph, client = _start(config)
+    try:
+        outcome = client.run_trial(world=world_file, theta=0.0, seed=3, timeout=6.0)
+        assert outcome.T == pytest.approx(6.0, abs=0.15) and math.isfinite(outcome.C)
+        assert 0.6 < outcome.T / outcome.wall_s < 1.3  # paced by the wall clock, not as fast as possible
+        assert all(r["path_length"] > 0.3 for r in outcome.robots), [r["path_length"] for r in outcome.robots]
+        assert outcome.failures == 0 and not graph.failed()
+    finally:
+        client.close()
+        graph.stop()
