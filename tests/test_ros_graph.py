@@ -164,7 +164,7 @@ def test_goal_without_parameters_runs_and_records_the_nodes_own(graph, world_fil
 
 
 def test_bad_input_refused_and_graph_stays_up(graph, world_file):
-    from trial_manager.client import TrialClient, TrialRejected
+    from trial_manager.client import TrialRejected
 
     proc, client, _ = graph
     # services, no trial running

@@ -15,12 +15,12 @@ import os
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from .backends import Backend, InlineBackend
 from .baselines import BaselineRun
-from .experiment import Condition, Experiment, select
-from .keys import ResultRow, TrialKey, TrialRequest
+from .experiment import Experiment, select
+from .keys import TrialRequest
 from .optimizer import OptimisationRun, RacingRun
 from .store import ResultStore, StoreError
 

@@ -17,9 +17,9 @@ import json
 import sqlite3
 import time
 from pathlib import Path
-from typing import Dict, Iterable, Iterator, List, Optional, Sequence, Tuple, Union
+from typing import Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
-from .keys import ResultRow, TrialKey, TrialRequest
+from .keys import ResultRow, TrialRequest
 
 __all__ = ["ResultStore", "StoreError"]
 
