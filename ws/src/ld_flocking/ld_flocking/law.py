@@ -8,7 +8,10 @@ distance the robot turns away from the side (sensors at positive or negative mou
 whose nearest reading is smaller. If a front sensor (within FRONT_SECTOR of straight ahead) is
 triggered it spins in place at +-avoid_speed; if only side sensors are, it veers away while driving
 on (wheels at 1.5 and 0.5 times avoid_speed), which lets robots slide along walls and obstacles
-instead of stalling in front of them. It pre-empts flock centring but CoM is still computed, so
+instead of stalling in front of them. With ``hold_spin`` (robot model ``avoid_hold_spin``) a spin
+keeps the direction it started with until the front is clear: a robot squarely facing a wall sees
+both front sensors at nearly equal distances, and without the hold its chosen side can flip every
+cycle, so it dithers in place (docs/FIDELITY.md). It pre-empts flock centring but CoM is still computed, so
 CoM_prev stays current.
 
 Controllers: CONTROLLER_LD (the paper's law), CONTROLLER_CENTRING (LD without the dCoM alignment
@@ -67,8 +70,11 @@ def ld_step(params: np.ndarray, count: int, ranges: np.ndarray, bear_x: np.ndarr
             head_x: np.ndarray, head_y: np.ndarray, goal_x: float, goal_y: float,
             has_prev: bool, prev_x: float, prev_y: float, dh: float, ex: float, ey: float,
             ir: np.ndarray, ir_left: np.ndarray, ir_front: np.ndarray, ir_trigger: float, avoid_speed: float,
-            max_wheel_speed: float, controller: int) -> tuple[float, float, float, float]:
-    """One sensory cycle of one robot: returns (left, right) wheel speeds (m/s) and CoM (robot frame, m).
+            max_wheel_speed: float, controller: int, spin_prev: float = 0.0,
+            hold_spin: bool = False) -> tuple[float, float, float, float, float]:
+    """One sensory cycle of one robot: returns (left, right) wheel speeds (m/s), CoM (robot frame, m)
+    and the spin direction of this cycle (+1 counter-clockwise, -1 clockwise, 0 not spinning), which
+    is ``spin_prev`` of the next cycle.
 
     ``count`` neighbours are given nearest first; only the first N with range <= M are used.
     ``head_x/head_y`` (neighbour headings as unit vectors in the robot frame) are read by the boids
@@ -129,32 +135,17 @@ def ld_step(params: np.ndarray, count: int, ranges: np.ndarray, bear_x: np.ndarr
             nearest_right = min(nearest_right, ir[k])
         if ir_front[k] and ir[k] < ir_trigger:
             front_blocked = True
+    spin = 0.0
     if nearest_left < ir_trigger or nearest_right < ir_trigger:
         away = -1.0 if nearest_left <= nearest_right else 1.0  # -1: turn right (clockwise)
         if front_blocked:
+            if hold_spin and spin_prev != 0.0:
+                away = spin_prev
+            spin = away
             left, right = -away * avoid_speed, away * avoid_speed
         else:
             left, right = avoid_speed * (1.0 - 0.5 * away), avoid_speed * (1.0 + 0.5 * away)
 
     left = min(max(left, -max_wheel_speed), max_wheel_speed)
     right = min(max(right, -max_wheel_speed), max_wheel_speed)
-    return left, right, com_x, com_y
-
-
-@njit(cache=True, error_model="numpy")
-def ld_step_batch(params: np.ndarray, counts: np.ndarray, ranges: np.ndarray, bear_x: np.ndarray,
-                  bear_y: np.ndarray, head_x: np.ndarray, head_y: np.ndarray, goal: np.ndarray,
-                  has_prev: np.ndarray, com_prev: np.ndarray, odometry: np.ndarray, ir: np.ndarray,
-                  ir_left: np.ndarray, ir_front: np.ndarray, ir_trigger: float, avoid_speed: float,
-                  max_wheel_speed: float, controller: int, wheels_out: np.ndarray, com_out: np.ndarray) -> None:
-    """``ld_step`` over a batch of B robots: params (B, 8), neighbour arrays (B, K), goal (B, 2),
-    com_prev (B, 2), odometry (B, 3) = (dh, ex, ey), ir (B, S); writes wheels_out and com_out (B, 2)."""
-    for b in range(params.shape[0]):
-        left, right, cx, cy = ld_step(params[b], counts[b], ranges[b], bear_x[b], bear_y[b], head_x[b], head_y[b],
-                                      goal[b, 0], goal[b, 1], has_prev[b], com_prev[b, 0], com_prev[b, 1],
-                                      odometry[b, 0], odometry[b, 1], odometry[b, 2], ir[b], ir_left, ir_front,
-                                      ir_trigger, avoid_speed, max_wheel_speed, controller)
-        wheels_out[b, 0] = left
-        wheels_out[b, 1] = right
-        com_out[b, 0] = cx
-        com_out[b, 1] = cy
+    return left, right, com_x, com_y, spin

@@ -33,6 +33,7 @@ class RobotModel:
     ir_max_range: float = 0.80
     ir_trigger: float = 0.25
     avoid_speed: float = 0.15
+    avoid_hold_spin: bool = True  # keep a spin's direction until the front is clear (ld_flocking.law)
 
     def ir_angle_array(self) -> np.ndarray:
         return np.asarray(self.ir_angles, dtype=np.float64)
@@ -53,6 +54,12 @@ def _number(value: Any, where: str, low: float = -math.inf, high: float = math.i
     if not low <= number <= high:
         raise ModelError(f"{where}: {number} is outside [{low}, {high}]")
     return number
+
+
+def _flag(value: Any, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise ModelError(f"{where}: expected true or false, got {value!r}")
+    return value
 
 
 def _point(value: Any, where: str) -> tuple[float, float]:
@@ -88,6 +95,7 @@ def robot_from_dict(data: Any, source: str = "<robot>") -> RobotModel:
         ir_max_range=ir_max,
         ir_trigger=_number(_get(ir, "trigger_distance", f"{source}: ir"), f"{source}: ir.trigger_distance", ir_min, ir_max),
         avoid_speed=_number(_get(data, "avoid_speed", source), f"{source}: avoid_speed", 0.0, 5.0),
+        avoid_hold_spin=_flag(data.get("avoid_hold_spin", True), f"{source}: avoid_hold_spin"),
     )
 
 

@@ -17,6 +17,12 @@ CLEAR = np.full(4, 0.8)
 
 
 def step(params, ranges=(), bearings=(), goal=0.0, prev=None, dh=0.0, e=(0.0, 0.0), ir=CLEAR, controller=CONTROLLER_LD):
+    """(left, right, com_x, com_y) of one cycle."""
+    return step_with_spin(params, ranges, bearings, goal, prev, dh, e, ir, controller)[:4]
+
+
+def step_with_spin(params, ranges=(), bearings=(), goal=0.0, prev=None, dh=0.0, e=(0.0, 0.0), ir=CLEAR,
+                   controller=CONTROLLER_LD, spin_prev=0.0, hold_spin=False):
     ranges = np.array(ranges, dtype=float).reshape(-1)
     bearings = np.array(bearings, dtype=float).reshape(-1)
     size = max(len(ranges), 1)
@@ -25,7 +31,8 @@ def step(params, ranges=(), bearings=(), goal=0.0, prev=None, dh=0.0, e=(0.0, 0.
     prev = prev or (0.0, 0.0)
     return ld_step(params.as_array(), len(ranges), pad(ranges), pad(np.cos(bearings)), pad(np.sin(bearings)),
                    np.zeros(size), np.zeros(size), math.cos(goal), math.sin(goal), has_prev, prev[0], prev[1],
-                   dh, e[0], e[1], np.asarray(ir, dtype=float), IR_LEFT, IR_FRONT, TRIGGER, AVOID, MAX_WHEEL, controller)
+                   dh, e[0], e[1], np.asarray(ir, dtype=float), IR_LEFT, IR_FRONT, TRIGGER, AVOID, MAX_WHEEL, controller,
+                   spin_prev, hold_spin)
 
 
 def test_neighbour_straight_ahead_at_the_cushion_adds_nothing():
@@ -135,3 +142,26 @@ def test_odometry_midpoint_frame():
     assert got_dh == pytest.approx(dh)
     assert ey == pytest.approx(0.0, abs=1e-12) and ex == pytest.approx(math.hypot(x1, y1))
     assert odometry_delta(0, 0, 3.0, 0, 0, -3.0)[0] == pytest.approx(2 * math.pi - 6.0)
+
+
+def test_hold_spin_keeps_the_spin_direction_until_the_front_is_clear():
+    """Squarely facing a wall, the two front sensors alternate as the nearer one: without the hold
+    the spin flips every cycle (the robot dithers in place); with it the robot keeps turning one way."""
+    p = LDParams.default()
+    facing_wall = [np.array([0.8, 0.20, 0.21, 0.8]), np.array([0.8, 0.21, 0.20, 0.8])] * 3
+    for hold, expected in ((False, [-1.0, 1.0] * 3), (True, [-1.0] * 6)):
+        spin, spins = 0.0, []
+        for ir in facing_wall:
+            left, right, _, _, spin = step_with_spin(p, ir=ir, spin_prev=spin, hold_spin=hold)
+            assert left == pytest.approx(-right) and abs(left) == pytest.approx(AVOID)
+            assert math.copysign(1.0, right) == spin  # right wheel forward: counter-clockwise (+1)
+            spins.append(spin)
+        assert spins == expected, hold
+        # front clear: no spin, and the next blocked front chooses afresh (nearer right sensor: turn left)
+        *_, spin = step_with_spin(p, spin_prev=spin, hold_spin=hold)
+        assert spin == 0.0
+        *_, spin = step_with_spin(p, ir=np.array([0.8, 0.21, 0.20, 0.8]), spin_prev=spin, hold_spin=hold)
+        assert spin == 1.0
+    # a side-only reading veers, never spins
+    *_, spin = step_with_spin(p, ir=np.array([0.2, 0.8, 0.8, 0.8]), spin_prev=1.0, hold_spin=True)
+    assert spin == 0.0

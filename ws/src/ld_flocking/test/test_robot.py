@@ -1,4 +1,6 @@
 """The robot model file: the shipped Moorebot loads; a malformed file names the field."""
+from pathlib import Path
+
 import pytest
 import yaml
 
@@ -19,3 +21,16 @@ def test_robot_model_loads_and_validates(tmp_path):
 def test_unknown_robot_model():
     with pytest.raises(ModelError, match="unknown robot 'tank'.*moorebot"):
         load_robot("tank")
+
+
+def test_avoid_hold_spin_flag(tmp_path):
+    shipped = yaml.safe_load((Path(__file__).resolve().parents[1] / "ld_flocking" / "robots" / "moorebot.yaml").read_text())
+    assert load_robot().avoid_hold_spin is True
+    for value, ok in ((True, True), (False, True), ("yes", False), (1, False)):
+        path = tmp_path / "bot.yaml"
+        path.write_text(yaml.safe_dump(dict(shipped, avoid_hold_spin=value)))
+        if ok:
+            assert load_robot(str(path)).avoid_hold_spin is value
+        else:
+            with pytest.raises(ModelError, match="avoid_hold_spin: expected true or false"):
+                load_robot(str(path))

@@ -102,6 +102,7 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
     """Run one trial to its end; writes the result row, per-robot step indices and path lengths."""
     radius, wheel_base, max_wheel, ir_min, ir_max, ir_trigger, avoid_speed = (
         robot[0], robot[1], robot[2], robot[3], robot[4], robot[5], robot[6])
+    hold_spin = robot[7] != 0.0
     px = np.empty(n)
     py = np.empty(n)
     heading = np.empty(n)
@@ -115,6 +116,7 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
     com_x = np.zeros(n)
     com_y = np.zeros(n)
     has_prev = np.zeros(n, dtype=np.bool_)
+    spin = np.zeros(n)
     failed = np.zeros(n, dtype=np.bool_)
     movable = np.ones(n, dtype=np.bool_)
     entered = np.zeros(n, dtype=np.bool_)
@@ -180,9 +182,9 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
             cast_ir(i, px, py, cos_h, sin_h, d2, radius, ir_cos, ir_sin, ir_trigger, ir_min, ir_max,
                     side, cylinders, boxes, ir_grid, ir)
             dh, ex, ey = odometry_delta(prev_x[i], prev_y[i], prev_h[i], px[i], py[i], heading[i])
-            l, r, cx, cy = ld_step(params, count, ranges, bear_x, bear_y, head_x, head_y, gx, gy,
-                                   has_prev[i], com_x[i], com_y[i], dh, ex, ey, ir, ir_left, ir_front, ir_trigger,
-                                   avoid_speed, max_wheel, controller)
+            l, r, cx, cy, spin[i] = ld_step(params, count, ranges, bear_x, bear_y, head_x, head_y, gx, gy,
+                                            has_prev[i], com_x[i], com_y[i], dh, ex, ey, ir, ir_left, ir_front,
+                                            ir_trigger, avoid_speed, max_wheel, controller, spin[i], hold_spin)
             left[i] = l
             right[i] = r
             com_x[i] = cx
@@ -240,7 +242,8 @@ def _run_batch(params: np.ndarray, theta: np.ndarray, seeds: np.ndarray, max_ste
 def robot_vector(robot: RobotModel) -> np.ndarray:
     """Robot constants in the layout the kernels read."""
     return np.array([robot.radius, robot.wheel_base, robot.max_wheel_speed, robot.ir_min_range,
-                     robot.ir_max_range, robot.ir_trigger, robot.avoid_speed], dtype=np.float64)
+                     robot.ir_max_range, robot.ir_trigger, robot.avoid_speed, float(robot.avoid_hold_spin)],
+                    dtype=np.float64)
 
 
 class BatchEngine:

@@ -11,3 +11,6 @@ ir:
   max_range: 0.80
   trigger_distance: 0.25
 avoid_speed: 0.15
+# true (default): an avoidance spin keeps its direction until the front is clear. false is the
+# first avoidance law, which dithers in place when squarely facing a wall (docs/FIDELITY.md).
+avoid_hold_spin: true
