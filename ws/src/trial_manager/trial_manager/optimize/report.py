@@ -203,12 +203,14 @@ def _racing_section(db_path: Path, name: str, cfg: dict, cond_order: Sequence[st
         rows.append([
             cond, str(s["races"]), f"{s['capped']} ({100.0 * s['capped'] / max(1, s['races']):.0f} %)",
             f"{np.median(early):.0f}" if early else "-", _fmt(s["mean_eliminated"], 2), _fmt(s["mean_final_active_capped"], 2),
-            f"{_fmt(s['ratio_median'], 2)} ({_fmt(s['ratio_q1'], 2)}-{_fmt(s['ratio_q3'], 2)})",
+            f"{_fmt(s['ratio_median'], 2)} ({_fmt(s['ratio_q1'], 2)}-{_fmt(s['ratio_q3'], 2)})"
+            if math.isfinite(s["ratio_median"]) else "-",
             f"{s['iterations_needed_median']:.0f}" if math.isfinite(s["iterations_needed_median"]) else "-",
         ])
     lines = ["## How the races ended", "",
-             "A race ends early only when one point is left. The eta rule removes every other point at once "
-             f"when the Tukey critical difference D falls below eta x |P_max| (eta = {eta}); for each race that hit "
+             "A race ends early when one point is left: by Tukey elimination, or because the eta rule removed "
+             "every other point at once. The eta rule does that "
+             f"once the Tukey critical difference D falls below eta x |P_max| (eta = {eta}). For each race that hit "
              f"the cap ({cap} iterations), D over its final active points is recomputed from the stored trials. "
              "D shrinks about as 1/sqrt(iterations), so the last column is the iterations the median capped race "
              f"would have needed before the eta rule could end it: {cap} x (median ratio / eta)^2.", ""]
