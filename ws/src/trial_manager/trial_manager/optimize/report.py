@@ -176,6 +176,20 @@ def _fig_budget(curves: Dict[str, Dict[str, Tuple[np.ndarray, np.ndarray, np.nda
 # --------------------------------------------------------------------------- the report
 
 
+def _mean_std_n(values: np.ndarray) -> str:
+    """"mean ± std (n)" of a sample (std 0 for one value)."""
+    std = values.std(ddof=1) if values.size > 1 else 0.0
+    return f"{_fmt(float(values.mean()))} ± {_fmt(float(std), 2)} ({values.size})"
+
+
+def _p_against(samples: Dict[str, np.ndarray], reference: str, other: str) -> str:
+    """One-way ANOVA p of ``other`` against ``reference`` ("-" when either is missing or too small)."""
+    if reference not in samples or other not in samples:
+        return "-"
+    p = _oneway_p([samples[reference], samples[other]])
+    return "-" if math.isnan(p) else f"{p:.3g}{' *' if p < ANOVA_P else ''}"
+
+
 def _fmt(x: Optional[float], digits: int = 4) -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "-"
@@ -346,11 +360,12 @@ def write_report(db_path: Union[str, Path], out_dir: Union[str, Path], experimen
             lines += [f"### {cond}", ""] + _table(["run", "cycle"] + params + ["cost C", "std C"], rows)
 
     # ---------------------------------------------------------------- controllers
-    ctrls = sorted({rs[0]["controller"] for rs in by_cond.values()})
+    ctrls = list(dict.fromkeys(c.get("controller", "ld") for c in cfg["conditions"]))
     if len(ctrls) > 1:
         lines += ["## Controllers compared (LD, flock centring only, boids)", "",
-                  "Each controller optimised with the same racing method and budget rules. Final-cycle "
-                  "cost (mean ± std over runs):", ""]
+                  "Each controller optimised with the same racing method and budget rules, finished runs only. "
+                  "Final-cycle cost (mean ± std over runs, the number of runs in brackets), and the one-way ANOVA "
+                  f"of each other controller's final costs against LD's (runs as samples; * = p < {ANOVA_P}):", ""]
         bases = []
         for rs in by_cond.values():
             if rs[0]["base_condition"] not in bases:
@@ -359,19 +374,19 @@ def write_report(db_path: Union[str, Path], out_dir: Union[str, Path], experimen
         plt = _plt()
         fig, axes = plt.subplots(1, len(bases), figsize=(5 * len(bases), 4), squeeze=False)
         for ax, base in zip(axes.ravel(), bases):
-            row = [base]
+            finals: Dict[str, np.ndarray] = {}
             for ctrl in ctrls:
-                rs = [rs for rs in by_cond.values() if rs[0]["base_condition"] == base and rs[0]["controller"] == ctrl]
-                if not rs:
-                    row.append("-")
+                rs = [[r for r in rs if r["done"]] for rs in by_cond.values()
+                      if rs[0]["base_condition"] == base and rs[0]["controller"] == ctrl]
+                if not rs or not rs[0]:
                     continue
                 m = _perf_matrix(rs[0], n_cycles)
                 mean, std = _nanmean_std(m)
                 ax.errorbar(np.arange(n_cycles + 1), -mean, yerr=std, marker="o", ms=3, capsize=2, label=ctrl)
                 final = -m[:, -1]
-                final = final[~np.isnan(final)]
-                row.append(f"{_fmt(final.mean())} ± {_fmt(final.std(ddof=1) if final.size > 1 else 0.0, 2)}" if final.size else "-")
-            rows.append(row)
+                finals[ctrl] = final[~np.isnan(final)]
+            rows.append([base] + [_mean_std_n(finals[c]) if c in finals else "-" for c in ctrls]
+                        + [_p_against(finals, ctrls[0], c) for c in ctrls[1:]])
             ax.set_title(base)
             ax.set_xlabel("cycle")
             ax.set_ylabel("cost C (mean ± std over runs)")
@@ -380,7 +395,8 @@ def write_report(db_path: Union[str, Path], out_dir: Union[str, Path], experimen
         fig.tight_layout()
         fig.savefig(out / "controllers.png", dpi=110)
         plt.close(fig)
-        lines += _table(["condition"] + ctrls, rows) + ["![controllers](controllers.png)", ""]
+        lines += _table(["condition"] + ctrls + [f"p, {c} vs {ctrls[0]}" for c in ctrls[1:]], rows)
+        lines += ["![controllers](controllers.png)", ""]
 
     # ---------------------------------------------------------------- baselines
     if baselines:
@@ -393,36 +409,39 @@ def write_report(db_path: Union[str, Path], out_dir: Union[str, Path], experimen
                   "used, averaged over runs.", ""]
         curves: Dict[str, Dict[str, Tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
         rows = []
+        methods = ["race"] + [m for m in ("tpe", "random") if any(b["method"] == m for b in baselines)]
+        names = {"race": "racing", "tpe": "Optuna TPE", "random": "random search"}
         for cond, rs in by_cond.items():
             if not any(b["condition"] == cond for b in baselines):
                 continue
             per_method: Dict[str, List[List[Tuple[float, float]]]] = {"race": []}
             for r in rs:
-                per_method["race"].append([(c["cum_race_trials"], c["eval"]["mean_C"]) for c in r["cycles"] if c.get("eval")])
+                if r["done"]:
+                    per_method["race"].append([(c["cum_race_trials"], c["eval"]["mean_C"]) for c in r["cycles"] if c.get("eval")])
             for b in baselines:
-                if b["condition"] == cond:
+                if b["condition"] == cond and b["done"]:
                     per_method.setdefault(b["method"], []).append([(e["trials"], e["stats"]["mean_C"]) for e in b["evals"]])
             xmax = max((p[0] for runs in per_method.values() for pts in runs for p in pts), default=0)
             if xmax <= 0:
                 continue
             grid = np.linspace(0, xmax, 200)
             curves[cond] = {}
-            row = [cond]
-            for method in ("race", "tpe", "random"):
+            finals: Dict[str, np.ndarray] = {}
+            for method in methods:
                 runs_pts = [pts for pts in per_method.get(method, []) if pts]
                 if not runs_pts:
-                    row.append("-")
                     continue
                 m = np.array([_step_curve(pts, grid) for pts in runs_pts])
                 mean, std = _nanmean_std(m)
                 curves[cond][method] = (grid, mean, std)
-                finals = np.array([sorted(pts)[-1][1] for pts in runs_pts])
-                row.append(f"{_fmt(finals.mean())} ± {_fmt(finals.std(ddof=1) if finals.size > 1 else 0.0, 2)} ({len(finals)} runs)")
-            rows.append(row)
+                finals[method] = np.array([sorted(pts)[-1][1] for pts in runs_pts])
+            rows.append([cond] + [_mean_std_n(finals[m]) if m in finals else "-" for m in methods]
+                        + [_p_against(finals, "race", m) for m in methods[1:]])
         if curves:
             _fig_budget(curves, out / "baselines.png")
-            lines += _table(["condition", "racing", "Optuna TPE", "random search"], rows)
-            lines += ["Final evaluated cost at the end of the budget (mean ± std over runs).", "",
+            lines += _table(["condition"] + [names[m] for m in methods] + [f"p, {names[m]} vs racing" for m in methods[1:]], rows)
+            lines += ["Final evaluated cost at the end of the budget (mean ± std over finished runs, their number in "
+                      f"brackets); p: one-way ANOVA against racing, runs as samples (* = p < {ANOVA_P}).", "",
                       "![racing vs baselines](baselines.png)", ""]
 
     lines += ["## Experiment file", "", "```yaml", meta["yaml"].rstrip(), "```", ""]
