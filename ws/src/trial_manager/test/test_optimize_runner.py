@@ -195,8 +195,9 @@ def test_report_from_a_results_database(tmp_path):
     md = write_report(db, tmp_path / "rep")
     text = md.read_text()
     for needle in ("Per-cycle performance (Fig. 5)", "frequency curves", "Pointwise one-way ANOVA",
-                   "Final optimised parameter sets", "How the races ended", "Controllers compared", "Optuna TPE", "Trials used and wall time",
-                   "p, boids vs ld", "p, Optuna TPE vs racing", "p, random search vs racing"):
+                   "Final optimised parameter sets", "How the races ended", "Controllers compared", "Optuna TPE",
+                   "Trials used and wall time", "p, boids vs ld", "p, Optuna TPE vs racing",
+                   "p, random search vs racing"):
         assert needle in text
     for png in ["fig5_performance.png", "freq_all.png", "controllers.png", "baselines.png"] + \
                [f"freq_{p}.png" for p in ("V", "N", "C", "M", "K0", "K1", "K2", "P")]:
