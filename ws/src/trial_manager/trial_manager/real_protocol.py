@@ -202,9 +202,8 @@ def run_protocol(config: ProtocolConfig, client=None, progress: Callable[[str], 
 def _run_trial(client, theta: float, seed: int, timeout: float, params: LDParams, tries: int = 20):
     """One trial; retried while the manager reports a not-yet-discovered service (no result was made).
 
-    Workaround: the trial manager creates its per-robot set_parameters clients on the first goal
-    and rejects that goal when discovery has not finished yet (``... is not available``), although
-    ``TrialClient.wait_ready`` has returned.
+    A guard for loaded machines: the trial manager waits up to 10 s for an LD node's parameter
+    service to be discovered and otherwise aborts the goal (``... is not available``).
     """
     from .client import TrialRejected
 
