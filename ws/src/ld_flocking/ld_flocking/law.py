@@ -11,8 +11,8 @@ on (wheels at 1.5 and 0.5 times avoid_speed), which lets robots slide along wall
 instead of stalling in front of them. With ``hold_spin`` (robot model ``avoid_hold_spin``) a spin
 keeps the direction it started with until the front is clear: a robot squarely facing a wall sees
 both front sensors at nearly equal distances, and without the hold its chosen side can flip every
-cycle, so it dithers in place (docs/FIDELITY.md). It pre-empts flock centring but CoM is still computed, so
-CoM_prev stays current.
+cycle, so it dithers in place (docs/FIDELITY.md). Avoidance pre-empts flock centring but CoM is
+still computed, so CoM_prev stays current.
 
 Controllers: CONTROLLER_LD (the paper's law), CONTROLLER_CENTRING (LD without the dCoM alignment
 term: turn = K0*K1*angle(CoM)) and CONTROLLER_BOIDS (Reynolds-style alignment with explicit
