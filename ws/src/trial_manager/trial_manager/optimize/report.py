@@ -372,8 +372,10 @@ def write_report(db_path: Union[str, Path], out_dir: Union[str, Path], experimen
                 bases.append(rs[0]["base_condition"])
         rows = []
         plt = _plt()
-        fig, axes = plt.subplots(1, len(bases), figsize=(5 * len(bases), 4), squeeze=False)
-        for ax, base in zip(axes.ravel(), bases):
+        fig, axes = plt.subplots(2, len(bases), figsize=(5 * len(bases), 7), squeeze=False)
+        cycles = np.arange(n_cycles + 1)
+        for col, base in enumerate(bases):
+            top, zoom = axes[0, col], axes[1, col]
             finals: Dict[str, np.ndarray] = {}
             for ctrl in ctrls:
                 rs = [[r for r in rs if r["done"]] for rs in by_cond.values()
@@ -382,16 +384,19 @@ def write_report(db_path: Union[str, Path], out_dir: Union[str, Path], experimen
                     continue
                 m = _perf_matrix(rs[0], n_cycles)
                 mean, std = _nanmean_std(m)
-                ax.errorbar(np.arange(n_cycles + 1), -mean, yerr=std, marker="o", ms=3, capsize=2, label=ctrl)
+                top.errorbar(cycles, -mean, yerr=std, marker="o", ms=3, capsize=2, label=ctrl)
+                zoom.errorbar(cycles[1:], -mean[1:], yerr=std[1:], marker="o", ms=3, capsize=2, label=ctrl)
                 final = -m[:, -1]
                 finals[ctrl] = final[~np.isnan(final)]
             rows.append([base] + [_mean_std_n(finals[c]) if c in finals else "-" for c in ctrls]
                         + [_p_against(finals, ctrls[0], c) for c in ctrls[1:]])
-            ax.set_title(base)
-            ax.set_xlabel("cycle")
-            ax.set_ylabel("cost C (mean ± std over runs)")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
+            top.set_title(base)
+            zoom.set_title(f"{base}, cycles 1-{n_cycles}")
+            for ax in (top, zoom):
+                ax.set_xlabel("cycle")
+                ax.set_ylabel("cost C (mean ± std over runs)")
+                ax.grid(alpha=0.3)
+                ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(out / "controllers.png", dpi=110)
         plt.close(fig)
