@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import pytest
+
+from ros_env import isolated_ros_env
 
 from trial_manager import real_protocol as rp
 from trial_manager.task import F_DEFAULT_THETA
@@ -25,28 +26,20 @@ TIMEOUT = 20.0  # s of simulated time per trial
 
 @pytest.fixture(scope="module")
 def client():
-    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")}
-    os.environ["ROS_DOMAIN_ID"] = str(1 + (os.getpid() + 67) % 100)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.pop("ROS_LOCALHOST_ONLY", None)
     from trial_manager.client import TrialClient
     from trial_manager.graph import Graph, GraphConfig
 
-    graph = Graph(GraphConfig(world="real", backend="batch")).start()
-    trial_client = None
-    try:
-        trial_client = TrialClient(timeout=30.0)
-        trial_client.wait_ready(10, timeout=90.0)
-        yield trial_client
-    finally:
-        if trial_client is not None:
-            trial_client.close()
-        graph.stop()
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
+    with isolated_ros_env(67):
+        graph = Graph(GraphConfig(world="real", backend="batch")).start()
+        trial_client = None
+        try:
+            trial_client = TrialClient(timeout=30.0)
+            trial_client.wait_ready(10, timeout=90.0)
+            yield trial_client
+        finally:
+            if trial_client is not None:
+                trial_client.close()
+            graph.stop()
 
 
 def _config(out: Path) -> rp.ProtocolConfig:

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import pytest
 
+from ros_env import isolated_ros_env
+
 WORLD_YAML = """\
 name: tiny5
 description: Five robots, a 4 m arena, one cylinder between A and B (test world).
@@ -37,16 +39,8 @@ TRIAL_TIMEOUT = 40.0  # s of simulated time
 
 @pytest.fixture(scope="module")
 def ros_env():
-    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")}
-    os.environ["ROS_DOMAIN_ID"] = str(1 + (os.getpid() + 41) % 100)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.pop("ROS_LOCALHOST_ONLY", None)
-    yield
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
+    with isolated_ros_env(41):
+        yield
 
 
 @pytest.fixture(scope="module")

@@ -31,13 +31,8 @@ RaceEnding = Dict[str, object]
 
 def _race_samples(store: ResultStore, experiment: str) -> Dict[RaceId, Dict[int, List[Tuple[int, float]]]]:
     """(iteration, y = -C) per design point, for every race of the experiment."""
-    cur = store.conn.execute(
-        "SELECT condition, run, cycle, phase, point, iteration, C FROM trials "
-        "WHERE experiment = ? AND method = 'race' AND cycle > 0",
-        (experiment,),
-    )
     out: Dict[RaceId, Dict[int, List[Tuple[int, float]]]] = defaultdict(lambda: defaultdict(list))
-    for cond, run, cycle, param, point, it, cost in cur:
+    for cond, run, cycle, param, point, it, cost in store.race_costs(experiment):
         out[(cond, int(run), int(cycle), param)][int(point)].append((int(it), -float(cost)))
     return out
 

@@ -214,6 +214,14 @@ class ResultStore:
         names = [d[0] for d in cur.description]
         return [dict(zip(names, r)) for r in cur]
 
+    def race_costs(self, experiment: str) -> Iterable[Tuple[str, int, int, str, int, int, float]]:
+        """(condition, run, cycle, raced parameter, point, iteration, C) of every race trial."""
+        return self.conn.execute(
+            "SELECT condition, run, cycle, phase, point, iteration, C FROM trials "
+            "WHERE experiment = ? AND method = 'race' AND cycle > 0",
+            (experiment,),
+        )
+
     # ------------------------------------------------------------------ runs and sessions
 
     def put_run(self, experiment: str, summary: dict, commit: bool = True) -> None:

@@ -1,0 +1,26 @@
+"""Test-unique, host-local ROS 2 environment for tests that start real nodes."""
+from __future__ import annotations
+
+import contextlib
+import os
+from typing import Iterator
+
+_KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")
+
+
+@contextlib.contextmanager
+def isolated_ros_env(offset: int) -> Iterator[None]:
+    """Set a ROS_DOMAIN_ID derived from this process's id and ``offset`` (1..100) and LOCALHOST
+    discovery for the duration; restore the previous values afterwards."""
+    saved = {k: os.environ.get(k) for k in _KEYS}
+    os.environ["ROS_DOMAIN_ID"] = str(1 + (os.getpid() + offset) % 100)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
