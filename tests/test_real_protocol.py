@@ -16,8 +16,6 @@ from pathlib import Path
 
 import pytest
 
-from ros_env import isolated_ros_env
-
 from trial_manager import real_protocol as rp
 from trial_manager.task import F_DEFAULT_THETA
 
@@ -25,11 +23,11 @@ TIMEOUT = 20.0  # s of simulated time per trial
 
 
 @pytest.fixture(scope="module")
-def client():
+def client(ros_env_factory):
     from trial_manager.client import TrialClient
     from trial_manager.graph import Graph, GraphConfig
 
-    with isolated_ros_env(67):
+    with ros_env_factory(67):
         graph = Graph(GraphConfig(world="real", backend="batch")).start()
         trial_client = None
         try:

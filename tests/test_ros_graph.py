@@ -21,8 +21,6 @@ from pathlib import Path
 
 import pytest
 
-from ros_env import isolated_ros_env
-
 WORLD_YAML = """\
 name: tiny5
 description: Five robots, a 4 m arena, one cylinder between A and B (test world).
@@ -38,8 +36,8 @@ TRIAL_TIMEOUT = 40.0  # s of simulated time
 
 
 @pytest.fixture(scope="module")
-def ros_env():
-    with isolated_ros_env(41):
+def ros_env(ros_env_factory):
+    with ros_env_factory(41):
         yield
 
 

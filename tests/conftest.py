@@ -1,9 +1,11 @@
-"""Test-unique, host-local ROS 2 environment for tests that start real nodes."""
+"""Shared fixtures: a test-unique, host-local ROS 2 environment for tests that start real nodes."""
 from __future__ import annotations
 
 import contextlib
 import os
-from typing import Iterator
+from typing import Callable, ContextManager, Iterator
+
+import pytest
 
 _KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")
 
@@ -24,3 +26,9 @@ def isolated_ros_env(offset: int) -> Iterator[None]:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
+
+
+@pytest.fixture(scope="session")
+def ros_env_factory() -> Callable[[int], ContextManager[None]]:
+    """``with ros_env_factory(offset):`` runs with an isolated ROS environment (see isolated_ros_env)."""
+    return isolated_ros_env
