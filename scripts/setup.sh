@@ -90,12 +90,12 @@ write_shim() {
     cat >"$tmp" <<'EOF'
 #!/usr/bin/env bash
 # flock: this project's command line (written by scripts/setup.sh; do not edit).
-# Sources scripts/env.sh (which brings the setup up to date) and runs trial_manager.cli.
+# Sources scripts/env.sh (which brings the setup up to date) and runs python -m flock_cli.
 _flock_root="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 # shellcheck source=/dev/null
 source "$_flock_root/scripts/env.sh" || exit 1
 unset _flock_root
-exec python -m trial_manager.cli "$@"
+exec python -m flock_cli "$@"
 EOF
     chmod 755 "$tmp"
     if [ -f "$shim" ] && cmp -s "$tmp" "$shim"; then rm -f "$tmp"; else mv -f "$tmp" "$shim"; fi

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The project's test command (CI runs exactly this):  bash scripts/test.sh [pytest args]
-# Brings the setup up to date, sources the environment, then runs pytest over tests/ and
-# ws/src/*/test/. With path arguments, runs those instead. Fails when no test is collected.
+# Brings the setup up to date, sources the environment, runs the static checks (scripts/lint.sh:
+# ruff and mypy) and then pytest over tests/ and ws/src/*/test/. With path arguments, runs only
+# pytest on those (no static checks), for a quick single test. Fails when no test is collected.
 set -uo pipefail
 
 ROOT="$(cd -P "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -15,6 +16,10 @@ for arg in "$@"; do
 done
 paths=()
 if [ "$have_path_arg" = 0 ]; then
+    bash "$ROOT/scripts/lint.sh" || {
+        echo "test.sh: FAILED: static checks (scripts/lint.sh) found problems; tests not run" >&2
+        exit 1
+    }
     [ -d tests ] && paths+=(tests)
     for d in ws/src/*/test; do [ -d "$d" ] && paths+=("$d"); done
 fi

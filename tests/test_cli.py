@@ -5,11 +5,11 @@ import sys
 
 import pytest
 
-from trial_manager.cli import main
+from flock_cli.cli import main
 
 
-def flock(*args, timeout=240):
-    return subprocess.run([sys.executable, "-m", "trial_manager.cli", *args], capture_output=True, text=True, timeout=timeout)
+def flock(*args: str, timeout: float = 240) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "flock_cli", *args], capture_output=True, text=True, timeout=timeout)
 
 
 def test_help_lists_the_subcommands():

@@ -1,5 +1,6 @@
-"""flocking_interfaces: the generated Python types import, have the agreed fields, and travel
-over Fast DDS between two processes.
+"""flocking_interfaces: the generated types import, have the agreed fields and travel over Fast DDS.
+
+They travel between two processes.
 
 Needs the built workspace on the path (run through scripts/test.sh, or after
 `source scripts/env.sh`). DDS traffic stays on this host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)

@@ -1,6 +1,7 @@
-"""The real-robot protocol (Fig. 8) in short: 2 N values x 2 trials x NF/F, 20 s trials, the `real`
-world's 10 robots, the batch backend, through the real graph (simulator, trial manager and LD nodes as
-processes) and TrialClient.
+"""The real-robot protocol (Fig. 8) in short, through the real graph and TrialClient.
+
+2 N values x 2 trials x NF/F, 20 s trials, the `real` world's 10 robots, the batch backend, the
+simulator, trial manager and LD nodes as processes.
 
 - the results file: a header and one line per trial, every cell once;
 - resume: trials lost to a kill (and a torn last line) are run again, nothing else is repeated;
@@ -16,16 +17,16 @@ from pathlib import Path
 
 import pytest
 
-from trial_manager import real_protocol as rp
-from trial_manager.task import F_DEFAULT_THETA
+from flock_cli.studies import real_protocol as rp
+from flocking_core.trial.task import F_DEFAULT_THETA
 
 TIMEOUT = 20.0  # s of simulated time per trial
 
 
 @pytest.fixture(scope="module")
 def client(ros_env_factory):
+    from flock_cli.graph import Graph, GraphConfig
     from trial_manager.client import TrialClient
-    from trial_manager.graph import Graph, GraphConfig
 
     with ros_env_factory(67):
         graph = Graph(GraphConfig(world="real", backend="batch")).start()
@@ -93,7 +94,7 @@ def test_protocol_results_resume_analysis_and_figure(client, tmp_path, capsys):
     assert json.loads((tmp_path / rp.ANOVA_FILE).read_text()) == json.loads(json.dumps(rows))
 
     # the CLI on the finished run: prints the ANOVA; needs no graph (nothing left to run)
-    from trial_manager.cli import main
+    from flock_cli.cli import main
 
     figure.unlink()
     status = main(["real-protocol", "--n-values", "0", "4", "--trials-per-n", "2", "--timeout", str(TIMEOUT),
@@ -119,7 +120,7 @@ def test_protocol_results_resume_analysis_and_figure(client, tmp_path, capsys):
     (["--world", "nowhere"], "nowhere"),
 ])
 def test_user_errors_are_one_line(tmp_path, capsys, argv, message):
-    from trial_manager.cli import main
+    from flock_cli.cli import main
 
     status = main(["real-protocol", "--out", str(tmp_path), *argv])
     err = capsys.readouterr().err

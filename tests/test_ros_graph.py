@@ -1,11 +1,14 @@
-"""The ROS 2 graph end to end: a 5-robot world written here, the simulator (batch backend, lockstep),
-the trial manager and the LD nodes as processes, driven through TrialClient.
+"""The ROS 2 graph end to end, driven through TrialClient.
+
+A 5-robot world written here, the simulator (batch backend, lockstep), the trial manager and the LD
+nodes as processes:
 
 - end to end: a short trial through the action, its result, and its MCAP bag opened with `mcap`
   and `rosbags` (topics and message counts);
 - fidelity: the graph's cost equals the batch engine's for the same world, parameters and seed;
 - bad input on every service, the action and the parameters: refused with a reason, nodes stay
-  up, the next valid request works;
+  up, the next valid request works; set_failure_rate changes the running trial's theta and is
+  refused between trials;
 - a killed LD node (its own process, SIGKILL mid-trial): the watchdog stops its robot, the trial
   still ends and is scored.
 DDS traffic stays on this host on a ROS_DOMAIN_ID derived from this process's id; every wait is bounded.
@@ -18,6 +21,7 @@ import os
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -49,8 +53,8 @@ def world_file(tmp_path_factory):
 
 
 def _start(config):
+    from flock_cli.graph import Graph
     from trial_manager.client import TrialClient
-    from trial_manager.graph import Graph
 
     graph = Graph(config).start()
     client = TrialClient(timeout=30.0)
@@ -65,7 +69,7 @@ def _start(config):
 
 @pytest.fixture(scope="module")
 def graph(ros_env, world_file, tmp_path_factory):
-    from trial_manager.graph import GraphConfig
+    from flock_cli.graph import GraphConfig
 
     record = tmp_path_factory.mktemp("bags")
     config = GraphConfig(world=world_file, record_dir=str(record), log_dir=str(record / "logs"), watchdog_timeout=3.0)
@@ -73,6 +77,11 @@ def graph(ros_env, world_file, tmp_path_factory):
     yield graph, client, record
     client.close()
     graph.stop()
+
+
+def _decode(reader: Any, raw: bytes, msgtype: str) -> Any:
+    """Decode a bag message as its rosbags dataclass (its fields as in the .msg)."""
+    return reader.deserialize(raw, msgtype)
 
 
 def test_end_to_end_trial_and_bag(graph, world_file):
@@ -102,24 +111,25 @@ def test_end_to_end_trial_and_bag(graph, world_file):
     with AnyReader([bag]) as reader:
         poses = [c for c in reader.connections if c.topic == "/sim/poses"]
         first = next(reader.messages(connections=poses))
-        msg = reader.deserialize(first[2], first[0].msgtype)
+        msg = _decode(reader, first[2], first[0].msgtype)
         assert len(msg.poses) == 5
         for k in range(5):  # one command per robot and cycle, told apart by its stamp
             commands = [c for c in reader.connections if c.topic == f"/robot_{k}/cmd_wheels"]
             stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in
-                      (reader.deserialize(raw, conn.msgtype) for conn, _, raw in reader.messages(connections=commands))}
+                      (_decode(reader, raw, conn.msgtype) for conn, _, raw in reader.messages(connections=commands))}
             assert len(stamps) == cycles
         result = [c for c in reader.connections if c.topic == "/trial/result"]
         raw = next(reader.messages(connections=result))
-        summary = json.loads(reader.deserialize(raw[2], raw[0].msgtype).data)
+        summary = json.loads(_decode(reader, raw[2], raw[0].msgtype).data)
     assert summary["C"] == pytest.approx(outcome.C, rel=1e-12)
     lines = (record / "results.jsonl").read_text(encoding="utf-8").splitlines()
     assert json.loads(lines[-1])["bag_path"] == outcome.bag_path
 
 
 def test_fidelity_with_batch_engine(graph, world_file):
-    from ld_flocking.params import LDParams
-    from trial_manager.engine import BatchEngine, TrialSpec
+    from flocking_core.ld.params import LDParams
+    from flocking_core.trial.engine import BatchEngine
+    from flocking_core.trial.spec import TrialSpec
 
     _, client, _ = graph
     params = LDParams.default().replace(V=0.25, N=3)
@@ -134,8 +144,9 @@ def test_fidelity_with_batch_engine(graph, world_file):
 
 def test_goal_without_parameters_runs_and_records_the_nodes_own(graph, world_file):
     """A goal without parameters runs with the LD nodes' ROS parameters, and the record says so."""
-    from ld_flocking.params import LDParams
-    from trial_manager.engine import BatchEngine, TrialSpec
+    from flocking_core.ld.params import LDParams
+    from flocking_core.trial.engine import BatchEngine
+    from flocking_core.trial.spec import TrialSpec
 
     _, client, record = graph
     params = LDParams.default().replace(V=0.25, N=3)
@@ -163,7 +174,9 @@ def test_bad_input_refused_and_graph_stays_up(graph, world_file):
     assert not client.inject_failure(99).success
     for theta in (1.5, -0.1, float("nan")):
         reply = client.set_failure_rate(theta)
-        assert not reply.success and "theta" in reply.message
+        assert not reply.success and "theta must be" in reply.message
+    reply = client.set_failure_rate(0.5)  # a goal carries its own theta: nothing to change between trials
+    assert not reply.success and "no trial is running" in reply.message
     with pytest.raises(TrialRejected, match="world"):
         client.reposition(1, world="no_such_world")
     # parameters on every LD node
@@ -173,14 +186,14 @@ def test_bad_input_refused_and_graph_stays_up(graph, world_file):
         assert all(r.message for r in replies)
     # the action
     for goal, reason in (({"world": "no_such_world"}, "world"), ({"theta": 2.0}, "theta"),
-                         ({"theta": float("nan")}, "theta"), ({"params": {"V": 5.0}}, "V"),
+                         ({"theta": float("nan")}, "theta"), ({"timeout": -1.0}, "timeout"), ({"seed": -1}, "seed"),
+                         ({"params": {"V": 5.0}}, "V"),
                          ({"params": {"C": float("nan")}}, "C")):
         args = {"world": world_file, "theta": 0.0, "seed": 1, "timeout": 5.0, **goal}
         with pytest.raises(TrialRejected, match=reason):
             client.run_trial(**args)
     assert not proc.failed()
     # the next valid requests work
-    assert client.set_failure_rate(0.0).success
     assert all(r.success for r in client.set_ld_parameters(V=0.2))
     assert client.reposition(3).shape == (5, 3)
     # an injected failure during a trial (a second client runs the trial), unknown id refused
@@ -193,12 +206,14 @@ def test_bad_input_refused_and_graph_stays_up(graph, world_file):
         time.sleep(0.05)
         reply = client.inject_failure(1)
     assert reply.success, reply.message
+    rate = client.set_failure_rate(1.0)  # the running trial's theta: every working robot fails, up to the cap
+    assert rate.success, rate.message
     bad = client.inject_failure(7)
     assert not bad.success and "does not exist" in bad.message
-    assert client.set_failure_rate(0.0).success
     runner.join(timeout=120)
     outcome = box["outcome"]
-    assert outcome.failures >= 1 and outcome.robots[1]["failed"]
+    # robot 1 injected, then robot 0 (first by index) at the next failure period; the cap is 2 of 5
+    assert outcome.failures == 2 and outcome.robots[1]["failed"] and outcome.robots[0]["failed"]
     assert not proc.failed()
 
 
@@ -210,7 +225,7 @@ def _run_with_new_client(world_file):
 
 
 def test_killed_ld_node_is_stopped_by_watchdog(ros_env, world_file, tmp_path, monkeypatch):
-    from trial_manager.graph import GraphConfig
+    from flock_cli.graph import GraphConfig
 
     # A domain of its own: the module's graph is still up.
     monkeypatch.setenv("ROS_DOMAIN_ID", str(1 + (int(os.environ["ROS_DOMAIN_ID"]) + 50) % 100))
@@ -242,9 +257,11 @@ def test_killed_ld_node_is_stopped_by_watchdog(ros_env, world_file, tmp_path, mo
 
 
 def test_realtime_mode_runs_at_wall_clock_pace(ros_env, world_file, tmp_path, monkeypatch):
-    """Real time: the simulator steps every dt of wall time with the latest commands, the robots
-    drive, and the trial is scored (paper-style flocking on a clock, as on the real robots)."""
-    from trial_manager.graph import GraphConfig
+    """Real time: the simulator steps every dt of wall time with the latest commands.
+
+    The robots drive and the trial is scored (paper-style flocking on a clock, as on the real robots).
+    """
+    from flock_cli.graph import GraphConfig
 
     monkeypatch.setenv("ROS_DOMAIN_ID", str(1 + (int(os.environ["ROS_DOMAIN_ID"]) + 25) % 100))
     config = GraphConfig(world=world_file, log_dir=str(tmp_path / "logs"), mode="realtime", watchdog_timeout=1.0)

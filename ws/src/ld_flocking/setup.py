@@ -6,20 +6,18 @@ package_name = 'ld_flocking'
 
 setup(
     name=package_name,
-    version='0.1.0',
+    version='0.2.0',
     packages=find_packages(exclude=['test', 'test.*']),
-    package_data={package_name: ['robots/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
-        ('share/' + package_name + '/robots', glob(package_name + '/robots/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=False,
     maintainer='LD Flocking Maintainers',
     maintainer_email='maintainers@ld-flocking.org',
-    description='Leaderless distributed (LD) flocking controller and its per-robot ROS 2 node.',
+    description="One robot's LD flocking controller as a ROS 2 node.",
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={

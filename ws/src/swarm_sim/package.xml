@@ -2,26 +2,21 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>swarm_sim</name>
-  <version>0.1.0</version>
-  <description>Vectorised batch simulator of a differential-drive robot swarm (worlds, sensors, engine) and a ROS 2 node standing in for the overhead tracker.</description>
+  <version>0.2.0</version>
+  <description>The simulator node: one world on a physics backend (batch or pybullet), publishing every robot's emulated sensing, ground-truth poses and /clock, in lockstep or real time.</description>
   <maintainer email="maintainers@ld-flocking.org">LD Flocking Maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>flocking_interfaces</exec_depend>
-  <exec_depend>ld_flocking</exec_depend>
+  <exec_depend>flocking_core</exec_depend>
+  <exec_depend>flocking_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-pybullet</exec_depend>
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -1,5 +1,1 @@
-"""Leaderless distributed (LD) flocking controller: parameters, control law and ROS node."""
-
-from .jit_cache import configure as _configure_jit_cache
-
-_configure_jit_cache()
+"""The robot side: one robot's LD controller as a ROS 2 node (the law itself is flocking_core.ld)."""

@@ -1,5 +1,1 @@
-"""Batch simulator of a differential-drive robot swarm, standing in for the overhead tracker."""
-
-from ld_flocking.jit_cache import configure as _configure_jit_cache
-
-_configure_jit_cache()
+"""The simulator node: a world on a physics backend, standing in for the overhead camera tracker."""

@@ -7,36 +7,32 @@
         print(outcome.C, outcome.completed)
         client.set_ld_parameters(V=0.25, N=5)          # on every robot
         client.inject_failure(2)                        # during a trial
-        client.set_failure_rate(0.02)
+        client.set_failure_rate(0.02)                   # of the running trial
 
 Each call waits for its server, sends, and blocks (bounded by ``timeout``) until the answer comes.
 """
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
+from action_msgs.msg import GoalStatus
 from rcl_interfaces.srv import SetParameters
 from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
+from flocking_core.ld.params import PARAM_NAMES, LDParams, ParameterError, validate_value
 from flocking_interfaces.action import RunTrial
 from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
-from ld_flocking.params import PARAM_NAMES, LDParams
-
-MSG_FIELDS = dict(zip(PARAM_NAMES, ("v", "n", "c", "m", "k0", "k1", "k2", "p")))
+from flocking_ros.adapter import CLIENT, fill_params_msg, parameter_messages, poses_from_pose_array
 
 
 class TrialRejected(ValueError):
@@ -57,7 +53,7 @@ class TrialOutcome:
 
     T: float
     D: float
-    I: float
+    I: float  # noqa: E741 (the paper's name)
     C: float
     completed: bool
     failures: int
@@ -68,10 +64,12 @@ class TrialOutcome:
 
     @property
     def failed_at(self) -> np.ndarray:
+        """Failure time (s) of each robot, NaN for those that never failed."""
         return np.array([r["failure_time"] if r["failed"] else np.nan for r in self.robots])
 
     @property
     def entered_at(self) -> np.ndarray:
+        """Time (s) each robot entered B, NaN for those that never did."""
         return np.array([r["goal_time"] if r["reached_goal"] else np.nan for r in self.robots])
 
 
@@ -94,12 +92,16 @@ class TrialClient:
         self.rejections: list[tuple[float, str]] = []
         self.last_rejection = 0
         self.stats: list[str] = []
-        self.node.create_subscription(String, "/swarm_sim/stats", lambda msg: self.stats.append(msg.data),
-                                      QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        self.node.create_subscription(String, "/trial_manager/rejected",
-                                      lambda msg: self.rejections.append((time.monotonic(), msg.data)), QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.node.create_subscription(String, "/swarm_sim/stats", self._on_stats, CLIENT)
+        self.node.create_subscription(String, "/trial_manager/rejected", self._on_rejected, CLIENT)
 
     # ------------------------------------------------------------------ plumbing
+    def _on_stats(self, msg: String) -> None:
+        self.stats.append(msg.data)
+
+    def _on_rejected(self, msg: String) -> None:
+        self.rejections.append((time.monotonic(), msg.data))
+
     def _spin_until(self, future, timeout: float | None) -> Any:
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
         while not future.done():
@@ -146,7 +148,8 @@ class TrialClient:
                 and self.node.count_publishers(f"/robot_{k}/range_bearing") >= 1
                 and self.node.count_publishers(f"/robot_{k}/cmd_wheels") >= 1
                 and self.node.count_subscribers(f"/robot_{k}/cmd_wheels") >= 1 for k in range(want))
-            if connected and self.node.count_publishers("/sim/cycle") >= 1 and self.node.count_subscribers("/sim/go") >= 1:
+            simulator = self.node.count_publishers("/sim/cycle") >= 1 and self.node.count_subscribers("/sim/go") >= 1
+            if connected and simulator:
                 return
             if time.monotonic() > deadline:
                 raise TimeoutError(f"the graph is not complete: LD nodes seen {ids}, want {want}")
@@ -161,8 +164,7 @@ class TrialClient:
         if params is not None:
             values = params.as_dict() if isinstance(params, LDParams) else dict(LDParams.default().as_dict(), **params)
             goal.use_parameters = True
-            for name, value in values.items():
-                setattr(goal.parameters, MSG_FIELDS[name], float(value))
+            fill_params_msg(goal.parameters, values)
         if not self.action.wait_for_server(timeout_sec=self.timeout):
             raise TimeoutError("the trial manager's /run_trial action server is not available")
         sent = time.monotonic()
@@ -174,7 +176,7 @@ class TrialClient:
         answer = self._spin_until(handle.get_result_async(), wall_timeout)
         wall = time.monotonic() - sent
         result = answer.result
-        if answer.status != 4:  # GoalStatus.STATUS_SUCCEEDED
+        if answer.status != GoalStatus.STATUS_SUCCEEDED:
             raise TrialRejected(f"trial did not finish: {result.message or f'status {answer.status}'}")
         robots = [{"robot_id": r.robot_id, "failed": r.failed, "failure_time": r.failure_time,
                    "reached_goal": r.reached_goal, "goal_time": r.goal_time, "path_length": r.path_length}
@@ -184,7 +186,7 @@ class TrialClient:
                             message=result.message, wall_s=wall)
 
     def _rejection_since(self, sent: float, wait: float = 2.0) -> str:
-        """The reason of the first rejection not seen before (messages are "<number>: <reason>")."""
+        """Return the reason of the first rejection not seen before (messages are "<number>: <reason>")."""
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
             for _, text in self.rejections:
@@ -196,7 +198,7 @@ class TrialClient:
         return "no reason received"
 
     def sim_stats(self, wait: float = 3.0) -> dict | None:
-        """The simulator's figures of the last finished trial (cycles, command latency percentiles in ms)."""
+        """Return the simulator's figures of the last trial (cycles, command latency percentiles in ms)."""
         deadline = time.monotonic() + wait
         while not self.stats and time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.05)
@@ -211,8 +213,7 @@ class TrialClient:
         answer = self._call(self.reposition_client, Reposition.Request(seed=int(seed), world=world))
         if not answer.success:
             raise TrialRejected(answer.message)
-        return np.array([[p.position.x, p.position.y, 2.0 * math.atan2(p.orientation.z, p.orientation.w)]
-                         for p in answer.poses.poses])
+        return poses_from_pose_array(answer.poses)
 
     def inject_failure(self, robot: int) -> Reply:
         """Make one robot fail now (during a trial)."""
@@ -220,7 +221,7 @@ class TrialClient:
         return Reply(answer.success, answer.message)
 
     def set_failure_rate(self, theta: float) -> Reply:
-        """Set theta for the running trial and later ones."""
+        """Set theta of the running trial, from its next failure period (refused when no trial runs)."""
         answer = self._call(self.rate_client, SetFailureRate.Request(theta=float(theta)))
         return Reply(answer.success, answer.message)
 
@@ -229,13 +230,12 @@ class TrialClient:
         unknown = sorted(set(values) - set(PARAM_NAMES))
         if unknown:
             return [Reply(False, f"unknown LD parameter(s) {', '.join(unknown)} (known: {', '.join(PARAM_NAMES)})")]
-        entries = []
-        for name, value in values.items():
-            if name == "N" and isinstance(value, (int, float)) and math.isfinite(value) and float(value).is_integer():
-                pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=int(value))
-            else:
-                pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
-            entries.append(ParameterMsg(name=name, value=pv))
+        if "N" in values:  # an integer parameter: a fraction would be cut by the message, so refuse it here
+            try:
+                validate_value("N", values["N"])
+            except ParameterError as error:
+                return [Reply(False, str(error))]
+        entries = parameter_messages(values)
         replies = []
         for robot in (self.robots() if robots is None else robots):
             answer = self._call(self._param_client(robot), SetParameters.Request(parameters=entries))
@@ -244,6 +244,7 @@ class TrialClient:
         return replies
 
     def close(self) -> None:
+        """Shut the client's node and rclpy context down."""
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)

@@ -13,27 +13,24 @@ import json
 import time
 from datetime import datetime
 from pathlib import Path
+from typing import Any, Callable
 
 from ament_index_python.packages import get_package_share_directory
 from geometry_msgs.msg import PoseArray
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
 from flocking_interfaces.msg import FailureEvent, TrialStatus, WheelSpeeds
+from flocking_ros.adapter import QUIET_SUB, RECORDER
 
-RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
-# No QoS-event handlers: each one is a waitable that the rclpy executor rebuilds on every wait.
-QUIET_PUB = PublisherEventCallbacks(use_default_callbacks=False)
-QUIET_SUB = SubscriptionEventCallbacks(use_default_callbacks=False)
-_TYPESTORE = None
+_TYPESTORE: Any = None
 
 
-def typestore():
-    """The Jazzy type store plus this project's messages (parsed from the installed .msg files)."""
+def typestore() -> Any:
+    """Return the Jazzy type store plus this project's messages (parsed from the installed .msg files)."""
     global _TYPESTORE
     if _TYPESTORE is None:
         store = get_typestore(Stores.ROS2_JAZZY)
@@ -47,10 +44,13 @@ def typestore():
 
 
 class TrialRecorder:
-    """Raw subscriptions to a trial's topics on ``node`` (made once, so they are matched before a
-    trial starts) and the bag being written, if any: ``start`` a bag, ``finish`` it."""
+    """Raw subscriptions to a trial's topics on ``node`` and the bag being written, if any.
 
-    def __init__(self, node, robots: int, taps: bool = True) -> None:
+    The subscriptions are made once, so they are matched before a trial starts; ``start`` a bag,
+    ``finish`` it.
+    """
+
+    def __init__(self, node: Node, robots: int, taps: bool = True) -> None:
         self.node = node
         self.topics = [("/sim/poses", PoseArray, "geometry_msgs/msg/PoseArray"),
                        ("/trial/failures", FailureEvent, "flocking_interfaces/msg/FailureEvent"),
@@ -58,11 +58,11 @@ class TrialRecorder:
         self.topics += [(f"/robot_{k}/cmd_wheels", WheelSpeeds, "flocking_interfaces/msg/WheelSpeeds")
                         for k in range(robots)]
         self.writer: Writer | None = None
-        self.connections: dict[str, object] = {}
+        self.connections: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
         self.path: Path | None = None
         for topic, msg_type, _ in self.topics if taps else ():
-            node.create_subscription(msg_type, topic, lambda data, t=topic: self._write(t, data), RELIABLE, raw=True, event_callbacks=QUIET_SUB)
+            node.create_subscription(msg_type, topic, self._tap(topic), RECORDER, raw=True, event_callbacks=QUIET_SUB)
 
     def start(self, record_dir: Path, label: str) -> None:
         """Open a new bag ``<record_dir>/<label>_<date>_<time>/``."""
@@ -72,16 +72,24 @@ class TrialRecorder:
         store = typestore()
         writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         writer.open()
-        self.connections = {topic: writer.add_connection(topic, name, typestore=store) for topic, _, name in self.topics}
-        self.connections["/trial/result"] = writer.add_connection("/trial/result", "std_msgs/msg/String", typestore=store)
+        self.connections = {topic: writer.add_connection(topic, name, typestore=store)
+                            for topic, _, name in self.topics}
+        self.connections["/trial/result"] = writer.add_connection("/trial/result", "std_msgs/msg/String",
+                                                                  typestore=store)
         self.counts = dict.fromkeys(self.connections, 0)
         self.writer = writer
 
     @property
     def recording(self) -> bool:
+        """Whether a bag is open."""
         return self.writer is not None
 
+    def _tap(self, topic: str) -> Callable[[bytes], None]:
+        """Return the raw-subscription callback of ``topic``."""
+        return lambda data: self._write(topic, data)
+
     def _write(self, topic: str, data: bytes) -> None:
+        """Store one serialized message, logged at the receive time (ns, system clock)."""
         if self.writer is not None:
             self.writer.write(self.connections[topic], time.time_ns(), data)
             self.counts[topic] += 1
@@ -96,6 +104,7 @@ class TrialRecorder:
         return path
 
     def close(self) -> None:
+        """Close the open bag, if any, without a result."""
         if self.writer is not None:
             writer, self.writer = self.writer, None
             writer.close()

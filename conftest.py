@@ -1,0 +1,36 @@
+"""Shared fixtures: a test-unique, host-local ROS 2 environment for tests that start real nodes."""
+from __future__ import annotations
+
+import contextlib
+import os
+from typing import Callable, ContextManager, Iterator
+
+import pytest
+
+_KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY")
+
+
+@contextlib.contextmanager
+def isolated_ros_env(offset: int) -> Iterator[None]:
+    """Set an isolated ROS environment for the duration; restore the previous values afterwards.
+
+    ROS_DOMAIN_ID is derived from this process's id and ``offset`` (1..100); discovery is LOCALHOST.
+    """
+    saved = {k: os.environ.get(k) for k in _KEYS}
+    os.environ["ROS_DOMAIN_ID"] = str(1 + (os.getpid() + offset) % 100)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+@pytest.fixture(scope="session")
+def ros_env_factory() -> Callable[[int], ContextManager[None]]:
+    """Give tests an isolated ROS environment, used as a context manager (see isolated_ros_env)."""
+    return isolated_ros_env

@@ -1,0 +1,47 @@
+"""``flock``: the command-line front door (simulated trials, benchmarks, optimisation, the ROS graph).
+
+This module only assembles the parser from the command modules (each has ``register(subparsers)``)
+and runs the chosen command; run it as ``python -m flock_cli`` or the ``flock`` script. Every user
+mistake (bad parameter, unknown world, malformed file) is reported as one line on stderr with exit
+status 2; tracebacks are for bugs only.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Sequence
+
+from flock_cli import bench, graph_cli, optimize_cli, protocol_cli, trial_cli
+from flock_cli.options import FORMATTER
+from flocking_core.ld.params import ParameterError
+from flocking_core.world.layout import WorldError
+
+USER_ERRORS: tuple[type[BaseException], ...] = (ParameterError, WorldError, ValueError, OSError)
+COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, protocol_cli)  # in the order ``flock --help`` lists them
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the ``flock`` parser with every sub-command; ``args.func(args)`` runs the chosen one."""
+    parser = argparse.ArgumentParser(
+        prog="flock", description="Leaderless distributed flocking with agent failure: simulate, benchmark, "
+        "optimise, and run the ROS 2 swarm.", formatter_class=FORMATTER)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for command in COMMANDS:
+        command.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``flock`` with ``argv`` (default: the process's); returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        status = args.func(args)
+    except KeyboardInterrupt:
+        print("flock: interrupted", file=sys.stderr)
+        return 130
+    except USER_ERRORS as error:
+        print(f"flock {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    return int(status or 0)

@@ -1,0 +1,147 @@
+"""``flock up`` and ``flock run-trial``: the ROS 2 graph from the command line.
+
+- ``flock up --robots 10 --world obs1 --backend batch|pybullet`` starts the simulator, the trial
+  manager and the LD nodes (three processes, see ``flock_cli.graph``) and stays up until Ctrl-C.
+- ``flock run-trial ...`` runs one trial through a running graph (found on the current
+  ROS_DOMAIN_ID), or brings one up for the trial, prints the result and can draw it (``--plot``)
+  from the poses recorded in its MCAP bag.
+
+``flock bench ros`` (a trial through a fresh graph, timed) lives in ``flock_cli.bench``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from flock_cli.options import FORMATTER, add_graph_options, add_ld_options, check_world, graph_config, load_trial_params
+from flocking_core.trial.task import F_DEFAULT_THETA
+
+if TYPE_CHECKING:
+    from flocking_core.ld.params import LDParams
+    from trial_manager.client import TrialOutcome
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``up`` and ``run-trial`` sub-commands."""
+    up = sub.add_parser("up", help="bring up the simulated swarm as a ROS 2 graph; Ctrl-C stops it",
+                        formatter_class=FORMATTER,
+                        description="Start the simulator, the trial manager and one LD node per robot (three "
+                        "processes) on the current ROS_DOMAIN_ID and stay up until interrupted.")
+    up.add_argument("--world", default="obs1", metavar="NAME|PATH")
+    add_graph_options(up)
+    up.add_argument("--record-dir", default="", help="record each trial as an MCAP bag here (+ results.jsonl)")
+    up.set_defaults(func=cmd_up)
+
+    run = sub.add_parser("run-trial", help="run one trial through the ROS graph (a running one, or one brought up)",
+                         formatter_class=FORMATTER)
+    run.add_argument("--world", default="obs1", metavar="NAME|PATH")
+    run.add_argument("--theta", type=float, default=F_DEFAULT_THETA, help="failure probability per robot per 1 s")
+    run.add_argument("--seed", type=int, default=1)
+    run.add_argument("--timeout", type=float, default=600.0, help="simulated seconds before the trial times out")
+    add_ld_options(run)
+    add_graph_options(run)
+    run.add_argument("--record-dir", default="", help="where a graph brought up here records the trial")
+    run.add_argument("--bring-up", action="store_true", help="always bring up a graph of its own")
+    run.add_argument("--find-timeout", type=float, default=3.0, help="seconds to look for a running graph")
+    run.add_argument("--plot", metavar="FILE.png", help="draw the trial from its bag")
+    run.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    run.set_defaults(func=cmd_run_trial)
+
+
+def cmd_up(args: argparse.Namespace) -> int:
+    """Run ``flock up``: bring the graph up and watch it until Ctrl-C (status 1 if a process exits)."""
+    from flock_cli.graph import Graph
+    from trial_manager.client import TrialClient
+
+    check_world(args.world)
+    record = str(Path(args.record_dir).resolve()) if args.record_dir else ""
+    graph = Graph(graph_config(args, args.world, record)).start()
+    try:
+        with TrialClient() as client:
+            client.wait_ready(timeout=120.0)
+            names = client.robots()
+        print(f"flock up: {len(names)} robots in {args.world}, backend {args.backend}, {args.mode}; "
+              f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}; Ctrl-C stops the graph",
+              file=sys.stderr, flush=True)
+        while True:
+            dead = graph.failed()
+            if dead:
+                print(f"flock up: process(es) {', '.join(dead)} exited; stopping", file=sys.stderr)
+                return 1
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        print("flock up: stopping", file=sys.stderr)
+        return 0
+    finally:
+        graph.stop()
+
+
+def cmd_run_trial(args: argparse.Namespace) -> int:
+    """Run ``flock run-trial``: one trial through a running graph or one brought up for it."""
+    check_world(args.world)
+    params = load_trial_params(args) if (args.params or args.set) else None
+    outcome, started = _run_trial(args, params)
+    summary = {"world": args.world, "seed": args.seed, "theta": args.theta, "T": outcome.T, "D": outcome.D,
+               "I": outcome.I, "C": outcome.C, "completed": outcome.completed, "failures": outcome.failures,
+               "wall_s": outcome.wall_s, "bag_path": outcome.bag_path, "graph": "started" if started else "running"}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_outcome(args, outcome, summary["graph"])
+    if args.plot:
+        _plot(args, outcome)
+        print(f"picture     {args.plot}")
+    return 0
+
+
+def _run_trial(args: argparse.Namespace, params: LDParams | None) -> tuple[TrialOutcome, bool]:
+    """Run the trial; the outcome and whether a graph was brought up (and stopped again) for it."""
+    from flock_cli.graph import Graph
+    from trial_manager.client import TrialClient
+
+    graph = None
+    record = args.record_dir or ""
+    with TrialClient(timeout=30.0) as client:
+        running = client.action.wait_for_server(timeout_sec=args.find_timeout)
+        if running and args.bring_up:
+            raise ValueError("--bring-up: a graph is already running on this ROS_DOMAIN_ID (stop it or use another id)")
+        if not running:
+            if args.plot and not record:
+                record = tempfile.mkdtemp(prefix="flock_trial_")
+            graph = Graph(graph_config(args, args.world, str(Path(record).resolve()) if record else "")).start()
+        try:
+            if graph is not None:
+                client.wait_ready(timeout=120.0)
+            outcome = client.run_trial(world=args.world, theta=args.theta, seed=args.seed, timeout=args.timeout,
+                                       params=params)
+        finally:
+            if graph is not None:
+                graph.stop()
+    return outcome, graph is not None
+
+
+def _print_outcome(args: argparse.Namespace, outcome: TrialOutcome, graph: str) -> None:
+    """Print a graph trial's result as text; ``graph`` is "started" or "running"."""
+    print(f"world {args.world}  seed {args.seed}  theta {args.theta}  ({graph} graph)")
+    print(f"cost C      {outcome.C:.3f}   ({'completed' if outcome.completed else 'timed out'})")
+    print(f"T {outcome.T:.1f} s   D {outcome.D:.2f} m   I {outcome.I:.2f} m   failures {outcome.failures}")
+    print(f"wall        {outcome.wall_s:.2f} s  (realtime factor {outcome.T / max(outcome.wall_s, 1e-9):.1f})")
+    if outcome.bag_path:
+        print(f"bag         {outcome.bag_path}")
+
+
+def _plot(args: argparse.Namespace, outcome: TrialOutcome) -> None:
+    """Draw the trial to ``args.plot`` from its bag."""
+    from flock_cli.plots import plot_bag_trial, trial_title
+
+    if not outcome.bag_path:
+        raise ValueError("--plot needs the trial's bag: start the graph with --record-dir (flock up) or let "
+                         "run-trial bring one up")
+    title = trial_title(f"{args.world} (ROS graph)", args.theta, args.seed, outcome)
+    plot_bag_trial(outcome, args.world, len(outcome.robots), title, args.plot)

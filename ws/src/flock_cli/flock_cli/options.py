@@ -1,0 +1,105 @@
+"""Argument helpers shared by the ``flock`` commands: trial options, LD parameters, graph options.
+
+Only light imports here (argparse, the LD parameter table, the world list): ``flock --help`` builds
+every parser, so anything heavy is imported inside the command that needs it.
+"""
+from __future__ import annotations
+
+import argparse
+from typing import TYPE_CHECKING, Sequence
+
+from flocking_core.ld.params import PARAM_NAMES, LDParams, ParameterError, load_params_yaml
+from flocking_core.physics import BACKENDS
+from flocking_core.trial.task import F_DEFAULT_THETA
+from flocking_core.world.layout import list_worlds
+
+if TYPE_CHECKING:
+    from flock_cli.graph import GraphConfig
+
+FORMATTER = argparse.ArgumentDefaultsHelpFormatter
+PARAMS_HELP = f"LD parameters (a YAML mapping of {', '.join(PARAM_NAMES)})"
+
+
+def add_ld_options(parser: argparse.ArgumentParser, params_help: str = PARAMS_HELP,
+                   set_help: str = "override single LD parameters") -> None:
+    """Add ``--params FILE.yaml`` and ``--set NAME=VALUE ...`` (read them with ``load_trial_params``)."""
+    parser.add_argument("--params", metavar="FILE.yaml", help=params_help)
+    parser.add_argument("--set", nargs="+", default=[], metavar="NAME=VALUE", help=set_help)
+
+
+def add_trial_options(parser: argparse.ArgumentParser) -> None:
+    """Add the options of a batch-engine trial: world, failure rate, seed, LD parameters, controller, noise."""
+    parser.add_argument("--world", default="obs2", metavar="NAME|PATH",
+                        help=f"world name ({', '.join(list_worlds())}) or a world YAML file")
+    parser.add_argument("--theta", type=float, default=F_DEFAULT_THETA,
+                        help="failure probability per robot per 1 s period, in [0, 1]; 0 = no failures")
+    parser.add_argument("--seed", type=int, default=1, help="seed of the first trial; trial k uses seed+k")
+    parser.add_argument("--timeout", type=float, default=600.0, help="simulated seconds before a trial times out")
+    add_ld_options(parser, PARAMS_HELP + "; missing ones keep their defaults",
+                   "override single LD parameters, e.g. --set N=0 P=2")
+    parser.add_argument("--controller", default="ld", choices=("ld", "centring", "boids"),
+                        help="controller: LD, flock centring only (LD without dCoM), or boids with explicit headings")
+    parser.add_argument("--range-noise", type=float, default=0.0, help="std of Gaussian range noise (m)")
+    parser.add_argument("--bearing-noise", type=float, default=0.0, help="std of Gaussian bearing noise (rad)")
+
+
+def load_ld_params(path: str | None, overrides: Sequence[str] = ()) -> LDParams:
+    """Read LD parameters from a YAML file (defaults without one), then apply ``NAME=VALUE`` overrides."""
+    params = load_params_yaml(path) if path else LDParams.default()
+    values: dict[str, float] = {}
+    for item in overrides:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ParameterError(f"--set expects NAME=VALUE, got '{item}'")
+        try:
+            values[name] = float(value)
+        except ValueError:
+            raise ParameterError(f"--set {name}: '{value}' is not a number") from None
+    unknown = sorted(set(values) - set(PARAM_NAMES))
+    if unknown:
+        raise ParameterError(f"unknown LD parameter(s) {', '.join(unknown)} (known: {', '.join(PARAM_NAMES)})")
+    return params.replace(**values) if values else params
+
+
+def load_trial_params(args: argparse.Namespace) -> LDParams:
+    """Return the LD parameters named by ``--params`` and ``--set``."""
+    return load_ld_params(args.params, args.set)
+
+
+def check_world(world: str) -> None:
+    """Load the world ``world`` once, so that a bad name or file is a one-line error before anything starts."""
+    from flocking_core.world.layout import load_world
+
+    load_world(world)  # raises WorldError with the reason
+
+
+def add_graph_options(parser: argparse.ArgumentParser) -> None:
+    """Add the options of a ROS 2 graph brought up here (read them with ``graph_config``)."""
+    parser.add_argument("--robots", type=int, default=0, help="robots in the graph (0 = the world's count)")
+    parser.add_argument("--backend", default="batch", choices=BACKENDS, help="physics backend of the simulator")
+    parser.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"),
+                        help="lockstep: as fast as the controllers answer; realtime: one cycle per dt of wall time")
+    parser.add_argument("--dt", type=float, default=0.1, help="sensory cycle (s)")
+    parser.add_argument("--watchdog", type=float, default=2.0,
+                        help="stop a robot whose command is this many wall seconds late")
+    parser.add_argument("--executor", default="single", choices=("single", "events"),
+                        help="executor of the LD nodes' processes")
+    parser.add_argument("--ld-processes", type=int, default=1, help="processes sharing the LD nodes")
+    parser.add_argument("--compose", action="store_true", help="simulator and trial manager in one process")
+
+
+def graph_config(args: argparse.Namespace, world: str, record_dir: str = "") -> GraphConfig:
+    """Return the graph of the ``add_graph_options`` options for ``world``, recording to ``record_dir``."""
+    from flock_cli.graph import GraphConfig
+
+    if args.robots < 0:
+        raise ValueError(f"--robots must be non-negative, got {args.robots}")
+    if not 0.01 <= args.dt <= 1.0:
+        raise ValueError(f"--dt must be in [0.01, 1] s, got {args.dt}")
+    if not 0.01 <= args.watchdog <= 600:
+        raise ValueError(f"--watchdog must be in [0.01, 600] s, got {args.watchdog}")
+    if not 1 <= args.ld_processes <= 64:
+        raise ValueError(f"--ld-processes must be in [1, 64], got {args.ld_processes}")
+    return GraphConfig(robots=args.robots, world=world, backend=args.backend, mode=args.mode, dt=args.dt,
+                       watchdog_timeout=args.watchdog, record_dir=record_dir, executor=args.executor,
+                       ld_processes=args.ld_processes, compose=args.compose)

@@ -1,0 +1,250 @@
+"""The batch engine: K independent flocking trials of one world simulated at once (numba, parallel).
+
+Each trial runs the same sensor, LD-law, kinematics and task functions that the ROS nodes call:
+the task rules of ``flocking_core.trial.loop`` (also run by the stepped ``TrialBook``) and the
+robot side's ``flocking_core.ld.controller.controller_update`` (also run by every LD node).
+Trials are independent units of parallel work, so a finished trial stops costing compute
+(dynamic scheduling hands the freed thread the next waiting trial), and every random draw comes
+from a counter-based generator keyed by the trial's seed: a result depends only on (world,
+robot model, parameters, theta, seed, timeout, controller, noise), never on batch size, batch
+composition or thread count.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from flocking_core.ld.controller import STATE_SIZE, controller_update
+from flocking_core.ld.law import CONTROLLER_BOIDS, CONTROLLERS, FRONT_SECTOR
+from flocking_core.trial.loop import (
+    R_STEPS,
+    R_T,
+    RESULT_SIZE,
+    begin_cycle,
+    end_cycle,
+    mark_start,
+    score_trial,
+    trial_over,
+    trial_result,
+)
+from flocking_core.trial.spec import SpecError, TrialResult, TrialSpec
+from flocking_core.trial.task import TaskConfig, timeout_steps
+from flocking_core.world.geometry import START_CLEARANCE, build_proximity_grid, sample_start_poses, segments_to_boxes
+from flocking_core.world.kinematics import drive_step
+from flocking_core.world.layout import RobotModel, World, load_robot, load_world
+from flocking_core.world.sensing import SENSOR_RANGE, cast_ir, goal_vector, sense_neighbours
+
+
+@njit(cache=True, error_model="numpy")
+def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, controller: int,
+                   range_noise: float, bearing_noise: float, n: int,
+                   side: float, start_area: np.ndarray, goal_area: np.ndarray, goal_x: float, goal_y: float,
+                   cylinders: np.ndarray, boxes: np.ndarray, ir_grid: np.ndarray, contact_grid: np.ndarray,
+                   robot: np.ndarray, ir_cos: np.ndarray,
+                   ir_sin: np.ndarray, ir_left: np.ndarray, ir_front: np.ndarray, dt: float, period_steps: int,
+                   failure_cap: int, goal_count: int, weights: np.ndarray, record: bool, trajectory: np.ndarray,
+                   result: np.ndarray, fail_step: np.ndarray, goal_step: np.ndarray, path: np.ndarray) -> None:
+    """Run one trial to its end; writes the result row, per-robot step indices and path lengths.
+
+    Each cycle is ``flocking_core.trial.loop.begin_cycle``, every working robot's sensing and
+    ``controller_update``, the motion, and ``end_cycle``. A numba kernel longer than a plain
+    function, for speed: every array is allocated once, before the loop, and the per-robot loop
+    stays in this function, because a function that passes arrays on to other functions
+    (``sense_neighbours``, ``cast_ir``, ...) makes numba reference-count its array arguments at
+    every call (measured: a few per cent of the engine's speed each). The rules it calls are
+    inlined (``inline="always"``) for the same reason.
+    """
+    radius, wheel_base, max_wheel, ir_min, ir_max, ir_trigger, avoid_speed = (
+        robot[0], robot[1], robot[2], robot[3], robot[4], robot[5], robot[6])
+    hold_spin = robot[7] != 0.0
+    px = np.empty(n)
+    py = np.empty(n)
+    heading = np.empty(n)
+    if not sample_start_poses(seed, start_area, n, radius, START_CLEARANCE, px, py, heading):
+        result[:] = np.nan
+        return
+    state = np.zeros((n, STATE_SIZE))
+    failed = np.zeros(n, dtype=np.bool_)
+    movable = np.ones(n, dtype=np.bool_)
+    entered = np.zeros(n, dtype=np.bool_)
+    before_x = np.empty(n)
+    before_y = np.empty(n)
+    cos_h = np.empty(n)
+    sin_h = np.empty(n)
+    left = np.zeros(n)
+    right = np.zeros(n)
+    d2 = np.empty((n, n))
+    order = np.zeros(max(n, 1), dtype=np.int64)
+    ranges = np.zeros(max(n, 1))
+    bear_x = np.zeros(max(n, 1))
+    bear_y = np.zeros(max(n, 1))
+    head_x = np.zeros(max(n, 1))
+    head_y = np.zeros(max(n, 1))
+    ir = np.empty(ir_cos.shape[0])
+    noisy = range_noise > 0.0 or bearing_noise > 0.0
+    limit = n if (noisy or controller == CONTROLLER_BOIDS) else int(params[1])
+    sense_range = SENSOR_RANGE if noisy else params[3]
+    fail_step[:] = -1
+    goal_step[:] = -1
+    path[:] = 0.0
+    failures = 0
+    spread_sum = 0.0
+    step = 0
+    n_entered = mark_start(px, py, goal_area, entered, goal_step)
+    while not trial_over(step, max_steps, n_entered, goal_count):
+        if record:
+            _record(trajectory, step, px, py, heading)
+        new, spread = begin_cycle(seed, step, period_steps, theta, failure_cap, px, py, failed, fail_step, d2)
+        failures += new
+        spread_sum += spread
+        for i in range(n):
+            movable[i] = not failed[i]
+            before_x[i] = px[i]
+            before_y[i] = py[i]
+            cos_h[i] = math.cos(heading[i])
+            sin_h[i] = math.sin(heading[i])
+        for i in range(n):
+            if failed[i]:
+                left[i] = 0.0
+                right[i] = 0.0
+                continue
+            count = sense_neighbours(i, px, py, cos_h, sin_h, d2, sense_range, limit, range_noise,
+                                     bearing_noise, seed, step, order, ranges, bear_x, bear_y)
+            if controller == CONTROLLER_BOIDS:
+                for k in range(count):
+                    j = order[k]
+                    head_x[k] = cos_h[j] * cos_h[i] + sin_h[j] * sin_h[i]
+                    head_y[k] = sin_h[j] * cos_h[i] - cos_h[j] * sin_h[i]
+            gx, gy = goal_vector(px[i], py[i], cos_h[i], sin_h[i], goal_x, goal_y)
+            cast_ir(i, px, py, cos_h, sin_h, d2, radius, ir_cos, ir_sin, ir_trigger, ir_min, ir_max,
+                    side, cylinders, boxes, ir_grid, ir)
+            left[i], right[i] = controller_update(state, i, px[i], py[i], heading[i], params, count, ranges, bear_x,
+                                                  bear_y, head_x, head_y, gx, gy, ir, ir_left, ir_front, ir_trigger,
+                                                  avoid_speed, max_wheel, controller, hold_spin)
+        drive_step(px, py, heading, left, right, movable, wheel_base, radius, side, cylinders, boxes, contact_grid, dt)
+        step += 1
+        n_entered += end_cycle(step, before_x, before_y, px, py, failed, goal_area, path, entered, goal_step)
+    if record:
+        _record(trajectory, step, px, py, heading)
+    score_trial(step, dt, spread_sum, path, entered, goal_count, weights, failures, result)
+
+
+@njit(cache=True, error_model="numpy")
+def _record(trajectory: np.ndarray, step: int, px: np.ndarray, py: np.ndarray, heading: np.ndarray) -> None:
+    """Store the poses (x, y, heading) of every robot as ``trajectory[step]``."""
+    for i in range(px.shape[0]):
+        trajectory[step, i, 0] = px[i]
+        trajectory[step, i, 1] = py[i]
+        trajectory[step, i, 2] = heading[i]
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def _run_batch(params: np.ndarray, theta: np.ndarray, seeds: np.ndarray, max_steps: np.ndarray,
+               controller: np.ndarray, noise: np.ndarray, record_slot: np.ndarray, trajectories: np.ndarray,
+               n: int, side: float, start_area: np.ndarray, goal_area: np.ndarray, goal_x: float, goal_y: float,
+               cylinders: np.ndarray, boxes: np.ndarray, ir_grid: np.ndarray, contact_grid: np.ndarray,
+               robot: np.ndarray, ir_cos: np.ndarray, ir_sin: np.ndarray, ir_left: np.ndarray, ir_front: np.ndarray,
+               dt: float, period_steps: int, failure_cap: int, goal_count: int, weights: np.ndarray,
+               results: np.ndarray, fail_step: np.ndarray, goal_step: np.ndarray, path: np.ndarray) -> None:
+    """Every trial of a batch (row k of the per-trial arrays), in parallel; see ``simulate_trial``."""
+    for k in prange(params.shape[0]):
+        slot = record_slot[k]
+        record = slot >= 0
+        trajectory = trajectories[max(slot, 0)]
+        simulate_trial(params[k], theta[k], seeds[k], max_steps[k], controller[k], noise[k, 0], noise[k, 1], n,
+                       side, start_area, goal_area, goal_x, goal_y, cylinders, boxes, ir_grid, contact_grid,
+                       robot, ir_cos, ir_sin, ir_left, ir_front, dt, period_steps, failure_cap, goal_count, weights,
+                       record, trajectory, results[k], fail_step[k], goal_step[k], path[k])
+
+
+def robot_vector(robot: RobotModel) -> np.ndarray:
+    """Robot constants in the layout the kernels read."""
+    return np.array([robot.radius, robot.wheel_base, robot.max_wheel_speed, robot.ir_min_range,
+                     robot.ir_max_range, robot.ir_trigger, robot.avoid_speed, float(robot.avoid_hold_spin)],
+                    dtype=np.float64)
+
+
+class BatchEngine:
+    """Simulates many independent trials of one world; see the module docstring."""
+
+    def __init__(self, world: World | str, robot: RobotModel | str = "moorebot", dt: float = 0.1,
+                 task: TaskConfig | None = None, threads: int | None = None, chunk_size: int = 2) -> None:
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 1e-3 <= dt <= 1.0):
+            raise SpecError(f"dt must be in [0.001, 1] s, got {dt!r}")
+        self.world = load_world(world)
+        self.robot = load_robot(robot)
+        self.dt = float(dt)
+        self.task = task or TaskConfig()
+        self.threads = threads
+        self.chunk_size = chunk_size
+        self._period_steps = self.task.period_steps(self.dt)
+        self._boxes = segments_to_boxes(self.world.segments)
+        self._robot = robot_vector(self.robot)
+        side = self.world.arena_side
+        self._ir_grid = build_proximity_grid(side, self.world.cylinders, self._boxes,
+                                             self.robot.radius + self.robot.ir_trigger)
+        self._contact_grid = build_proximity_grid(side, self.world.cylinders, self._boxes, self.robot.radius)
+        angles = self.robot.ir_angle_array()
+        self._ir_cos = np.cos(angles)
+        self._ir_sin = np.sin(angles)
+        self._ir_left = angles > 0.0
+        self._ir_front = np.abs(angles) < FRONT_SECTOR
+
+    def run(self, specs: Sequence[TrialSpec]) -> list[TrialResult]:
+        """Simulate every spec and return one result per spec, in order."""
+        specs = list(specs)
+        if not specs:
+            return []
+        for index, spec in enumerate(specs):
+            if not isinstance(spec, TrialSpec):
+                raise SpecError(f"specs[{index}] is a {type(spec).__name__}, not a TrialSpec")
+        k = len(specs)
+        n = self.world.robots
+        max_steps = np.array([timeout_steps(spec.timeout, self.dt) for spec in specs], dtype=np.int64)
+        recorded = [index for index, spec in enumerate(specs) if spec.record]
+        record_slot = np.full(k, -1, dtype=np.int64)
+        record_slot[recorded] = np.arange(len(recorded))
+        longest = int(max_steps[recorded].max()) + 1 if recorded else 1
+        trajectories = np.zeros((max(len(recorded), 1), longest, n, 3))
+        results = np.zeros((k, RESULT_SIZE))
+        fail_step = np.zeros((k, n), dtype=np.int64)
+        goal_step = np.zeros((k, n), dtype=np.int64)
+        path = np.zeros((k, n))
+        self._run_kernel(specs, max_steps, record_slot, trajectories, results, fail_step, goal_step, path)
+        if np.isnan(results[:, R_T]).any():
+            raise SpecError(f"the {n} robots of world '{self.world.name}' do not fit in its start area")
+        out = []
+        for index in range(k):
+            slot = record_slot[index]
+            poses = trajectories[slot, : int(results[index, R_STEPS]) + 1].copy() if slot >= 0 else None
+            out.append(trial_result(results[index], fail_step[index], goal_step[index], path[index], self.dt, poses))
+        return out
+
+    def _run_kernel(self, specs: list[TrialSpec], max_steps: np.ndarray, record_slot: np.ndarray,
+                    trajectories: np.ndarray, results: np.ndarray, fail_step: np.ndarray, goal_step: np.ndarray,
+                    path: np.ndarray) -> None:
+        """Run the parallel kernel over every spec (on ``threads`` threads if given) into the output arrays."""
+        params = np.stack([spec.params.as_array() for spec in specs])
+        theta = np.array([spec.theta for spec in specs], dtype=np.float64)
+        seeds = np.array([int(spec.seed) for spec in specs], dtype=np.int64)
+        controller = np.array([CONTROLLERS[spec.controller] for spec in specs], dtype=np.int64)
+        noise = np.array([[spec.range_noise, spec.bearing_noise] for spec in specs], dtype=np.float64)
+        n = self.world.robots
+        goal_x, goal_y = self.world.goal_centre
+        previous_threads = numba.get_num_threads()
+        if self.threads:
+            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
+        try:
+            with numba.parallel_chunksize(self.chunk_size):
+                _run_batch(params, theta, seeds, max_steps, controller, noise, record_slot, trajectories, n,
+                           self.world.arena_side, self.world.area_array("start"), self.world.area_array("goal"),
+                           goal_x, goal_y, self.world.cylinders, self._boxes, self._ir_grid, self._contact_grid,
+                           self._robot, self._ir_cos, self._ir_sin, self._ir_left, self._ir_front, self.dt,
+                           self._period_steps, self.task.failure_cap(n), self.task.goal_count(n),
+                           self.task.weights.as_array(), results, fail_step, goal_step, path)
+        finally:
+            numba.set_num_threads(previous_threads)

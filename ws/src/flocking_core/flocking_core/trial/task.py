@@ -1,0 +1,140 @@
+"""The flocking task (SPEC section 3): failures, the end condition, T, D, I and the cost C.
+
+- Failures: at the end of every failure period (default 1 s) each working robot fails with
+  probability theta, robots taken in index order, until the cap (half the robots) is reached.
+- End: when ceil(goal_fraction * n) robots have entered B (a robot counts once it has ever been
+  inside B), or at the timeout; a timed-out trial scores T = timeout.
+- T: trial time (s). D: mean path length (m) over the whole trial of the robots that entered B
+  (of all robots if none did). I: mean distance (m) over all pairs of working robots, averaged
+  over the sensory cycles. C = alpha*T + beta*D + gamma*I; performance is -C.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from flocking_core.rng import STREAM_FAILURE, uniform
+from flocking_core.trial.spec import SpecError
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of eq. 1: alpha per second, beta per metre travelled, gamma per metre of spread.
+
+    Chosen so that for a typical finished Obs1 trial with default parameters (T ~ 50 s, D ~ 9 m,
+    I ~ 1.5 m) each term contributes about a third of the cost; a timed-out trial's T term dominates.
+    """
+
+    alpha: float = 1.0 / 30.0
+    beta: float = 0.2
+    gamma: float = 1.0
+
+    def as_array(self) -> np.ndarray:
+        """Return (alpha, beta, gamma) as float64[3], the layout the kernels read."""
+        return np.array([self.alpha, self.beta, self.gamma], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Task rules shared by the batch engine and the trial manager node."""
+
+    failure_period: float = 1.0  # s
+    max_failure_fraction: float = 0.5
+    goal_fraction: float = 0.5
+    weights: CostWeights = CostWeights()
+
+    def failure_cap(self, robots: int) -> int:
+        """Return the most robots that may fail in one trial of ``robots`` robots."""
+        return int(math.floor(self.max_failure_fraction * robots))
+
+    def goal_count(self, robots: int) -> int:
+        """Return how many robots must have entered B to end a trial of ``robots`` robots."""
+        return max(1, int(math.ceil(self.goal_fraction * robots - 1e-9)))
+
+    def period_steps(self, dt: float) -> int:
+        """Sensory cycles of ``dt`` s in one failure period; SpecError unless it is a whole number."""
+        period_steps = self.failure_period / dt
+        if abs(period_steps - round(period_steps)) > 1e-9 or round(period_steps) < 1:
+            raise SpecError(f"the failure period ({self.failure_period} s) must be a whole number of cycles of {dt} s")
+        return int(round(period_steps))
+
+
+def timeout_steps(timeout: float, dt: float) -> int:
+    """Return the number of sensory cycles of ``dt`` s in a timeout of ``timeout`` s."""
+    return int(math.ceil(timeout / dt - 1e-9))
+
+
+# Failure probability per robot per 1 s period in the F condition: ~2-3 failures per typical trial.
+F_DEFAULT_THETA = 0.005
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def draw_failures(seed: int, step: int, period_steps: int, theta: float, cap: int, failed: np.ndarray,
+                  fail_step: np.ndarray) -> int:
+    """Fail working robots at random at cycle ``step``; returns how many failed now.
+
+    Failures are due at the end of every failure period of ``period_steps`` cycles (not at step 0):
+    each working robot, in index order, fails with probability ``theta`` until ``cap`` robots have
+    failed; a robot failed now gets ``fail_step = step``. Written without early exits so that,
+    inlined, it leaves numba no reference counting to do (a measurable cost in the batch engine).
+    """
+    due = step > 0 and step % period_steps == 0 and theta > 0.0
+    robots = failed.shape[0] if due else 0
+    period = step // period_steps
+    budget = cap
+    for i in range(robots):
+        budget -= 1 if failed[i] else 0
+    new = 0
+    for i in range(robots):
+        if new < budget and not failed[i] and uniform(seed, STREAM_FAILURE, period * 4096 + i) < theta:
+            failed[i] = True
+            fail_step[i] = step
+            new += 1
+    return new
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def in_area(x: float, y: float, x0: float, y0: float, x1: float, y1: float) -> bool:
+    """Tell whether a point lies inside the axis-aligned area [x0, x1] x [y0, y1] (m)."""
+    return x0 <= x <= x1 and y0 <= y <= y1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def mean_working_distance(d2: np.ndarray, failed: np.ndarray) -> float:
+    """Mean distance (m) over all pairs of working robots; 0 with fewer than two."""
+    n = failed.shape[0]
+    working = 0
+    total = 0.0
+    for i in range(n):
+        if failed[i]:
+            continue
+        working += 1
+        row = 0.0
+        for j in range(i + 1, n):
+            row += math.sqrt(d2[i, j]) * (0.0 if failed[j] else 1.0)  # branch-free: vectorises
+        total += row
+    pairs = working * (working - 1) // 2
+    return total / pairs if pairs > 0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def mean_success_path(path_length: np.ndarray, entered: np.ndarray) -> float:
+    """D: mean path length (m) of the robots that entered B, or of all robots if none did."""
+    total = 0.0
+    count = 0
+    for i in range(path_length.shape[0]):
+        if entered[i]:
+            total += path_length[i]
+            count += 1
+    if count == 0:
+        return np.mean(path_length)
+    return total / count
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def trial_cost(t: float, d: float, spread: float, weights: np.ndarray) -> float:
+    """C = alpha*T + beta*D + gamma*I (eq. 1)."""
+    return weights[0] * t + weights[1] * d + weights[2] * spread

@@ -1,0 +1,148 @@
+"""How the simulator node clocks its cycles: lockstep or real time (the ``mode`` parameter).
+
+Lockstep: after publishing a cycle's inputs wait until every working robot has answered with a
+command stamped for that cycle, then step. A robot still silent ``resend_after`` wall seconds after
+the inputs went out gets its inputs again (once per cycle); one still silent ``watchdog_timeout``
+s after is stopped for good (reported in the next ``SimCycle.stopped``) and the cycle steps.
+
+Real time: step every ``dt`` wall seconds with the latest command of each robot; a robot whose
+latest command is older than ``watchdog_timeout`` s gets zero wheels.
+"""
+from __future__ import annotations
+
+import time
+from typing import Protocol
+
+import numpy as np
+
+from flocking_interfaces.msg import WheelSpeeds
+from flocking_ros.adapter import stamp_ns
+
+from .stats import RunStats
+
+
+class Simulator(Protocol):
+    """What a clocking strategy drives: the simulator node's cycle state and its actions."""
+
+    n: int  # robots
+    sim_ns: int  # simulated time (ns) of the current cycle
+    cycle: int  # current cycle of the trial
+    trial_start_ns: int  # simulated time (ns) of the trial's first cycle
+    waiting_go: bool  # the node waits for the trial manager's /sim/go
+    failed: np.ndarray  # (n,) bool
+    wheels: np.ndarray  # (n, 2) wheel speeds (m/s) for the next step
+    stats: RunStats
+
+    def step(self) -> None:
+        """Step the physics one cycle with ``wheels`` and publish the tick."""
+
+    def sense_and_publish(self, only: set[int] | None = None) -> float:
+        """Publish the robots' inputs (all, or ``only`` these); returns the perf_counter (s) of publication."""
+
+    def watchdog_stop(self, robots: list[int], late: float) -> None:
+        """Stop ``robots`` for good: their commands are ``late`` wall seconds overdue."""
+
+
+class Lockstep:
+    """Step when every working robot has answered; re-send late inputs, stop silent robots."""
+
+    def __init__(self, sim: Simulator) -> None:
+        self.sim = sim
+        self.pending: set[int] = set()  # working robots whose command for this cycle has not come
+        self.published_at = 0.0  # perf_counter (s) of the current cycle's input publication
+        self.resent = False  # the current cycle's late inputs were re-sent
+
+    @staticmethod
+    def timer_period(dt: float, resend_after: float) -> float:
+        """Wall period (s) of the watchdog timer."""
+        return min(0.05, resend_after)
+
+    def accepts_go(self, stamp: int, cycle: int) -> bool:
+        """Whether a /sim/go stamped ``stamp`` (ns) for ``cycle`` is the current cycle's."""
+        return stamp == self.sim.sim_ns and cycle == self.sim.cycle
+
+    def start_trial(self) -> None:
+        """Forget the commands awaited in an earlier trial."""
+        self.pending.clear()
+
+    def inputs_published(self, published_at: float) -> None:
+        """Await the working robots' commands: the cycle's inputs went out at ``published_at`` (perf_counter s)."""
+        sim = self.sim
+        self.published_at = published_at
+        self.resent = False
+        self.pending = {i for i in range(sim.n) if not sim.failed[i]}
+        if not self.pending:
+            sim.step()
+
+    def on_command(self, robot: int, msg: WheelSpeeds) -> None:
+        """Take a robot's command if it answers the current cycle; the last one awaited steps."""
+        sim = self.sim
+        if robot not in self.pending or stamp_ns(msg.header.stamp) != sim.sim_ns:
+            return
+        sim.stats.latencies.append(time.perf_counter() - self.published_at)
+        sim.wheels[robot, 0] = msg.left
+        sim.wheels[robot, 1] = msg.right
+        self.pending.discard(robot)
+        if not self.pending:
+            sim.stats.cmd_phases.append(time.perf_counter() - self.published_at)
+            sim.step()
+
+    def on_timer(self, now: float, timeout: float, resend: float) -> None:
+        """Watchdog (``timeout`` wall s) and re-send (``resend`` s) of the awaited robots at ``now``."""
+        if not self.pending:
+            return
+        sim = self.sim
+        late = now - self.published_at
+        if late > timeout:
+            sim.watchdog_stop(sorted(self.pending), late)
+            self.pending.clear()
+            sim.step()
+        elif late > resend and not self.resent:
+            sim.sense_and_publish(only=set(self.pending))
+            self.resent = True
+
+
+class Realtime:
+    """Step every ``dt`` wall seconds with the latest commands; zero wheels for silent robots."""
+
+    def __init__(self, sim: Simulator) -> None:
+        self.sim = sim
+        self.last_cmd = np.zeros(sim.n)  # perf_counter (s) of each robot's latest command
+
+    @staticmethod
+    def timer_period(dt: float, resend_after: float) -> float:
+        """Wall period (s) of the stepping timer: one cycle."""
+        return dt
+
+    def accepts_go(self, stamp: int, cycle: int) -> bool:
+        """Whether a /sim/go stamped ``stamp`` (ns) belongs to the current trial."""
+        return stamp >= self.sim.trial_start_ns
+
+    def start_trial(self) -> None:
+        """Count every robot as having just answered."""
+        self.last_cmd[:] = time.perf_counter()
+
+    def inputs_published(self, published_at: float) -> None:
+        """Await nothing: real time steps on its timer."""
+
+    def on_command(self, robot: int, msg: WheelSpeeds) -> None:
+        """Take a working robot's command as its wheels until the next one."""
+        sim = self.sim
+        if not sim.failed[robot]:
+            sim.wheels[robot, 0] = msg.left
+            sim.wheels[robot, 1] = msg.right
+            self.last_cmd[robot] = time.perf_counter()
+
+    def on_timer(self, now: float, timeout: float, resend: float) -> None:
+        """One real-time cycle: step with the latest commands, then publish the next inputs."""
+        sim = self.sim
+        if sim.waiting_go:
+            return  # the trial manager has not started the trial yet
+        sim.wheels[(now - self.last_cmd) > timeout] = 0.0
+        sim.step()
+        sim.waiting_go = False  # real time does not wait: failures apply when /sim/go arrives
+        sim.sense_and_publish()
+
+
+CLOCKINGS: dict[str, type[Lockstep] | type[Realtime]] = {"lockstep": Lockstep, "realtime": Realtime}
+MODES = tuple(CLOCKINGS)

@@ -1,0 +1,44 @@
+"""The simulator node's ROS parameters: declarations (descriptions, ranges) and run-time change checks."""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+
+from flocking_core.physics import BACKENDS
+from flocking_ros.adapter import float_range, int_range, text
+
+from .clocking import MODES
+
+
+def declare_parameters(node: Node) -> None:
+    """Declare the simulator's parameters (descriptions and ranges) on ``node``."""
+    node.declare_parameter("world", "obs1", text(
+        "world name or YAML path (a Reposition request may change it)", read_only=True))
+    node.declare_parameter("robots", 0, int_range("robots in the graph (0 = the world's count)", 0, 200))
+    node.declare_parameter("backend", "batch", text(f"physics backend: {' or '.join(BACKENDS)}", read_only=True))
+    node.declare_parameter("robot_model", "moorebot", text("robot model name or YAML path", read_only=True))
+    node.declare_parameter("dt", 0.1, float_range("sensory cycle (s of simulated time)", 0.01, 1.0))
+    node.declare_parameter("mode", "lockstep", text(
+        "lockstep (wait for every working robot's command, as fast as they answer) or realtime"))
+    node.declare_parameter("watchdog_timeout", 2.0, float_range(
+        "a robot whose command is this late (wall s) is stopped by the watchdog", 0.01, 600.0))
+    node.declare_parameter("resend_after", 0.25, float_range(
+        "lockstep: re-publish a late robot's inputs after this many wall seconds", 0.001, 600.0))
+    node.declare_parameter("clock_period", 0.02, float_range(
+        "publish /clock at most once per this many wall seconds (and at every trial start); 0 = every cycle",
+        0.0, 10.0))
+    node.declare_parameter("range_noise", 0.0, float_range("std of Gaussian range noise (m)", 0.0, 10.0))
+    node.declare_parameter("bearing_noise", 0.0, float_range("std of Gaussian bearing noise (rad)", 0.0, math.pi))
+
+
+def check_parameter_changes(params: list[Any]) -> SetParametersResult:
+    """Refuse an unknown ``mode`` and any change of ``robots`` or ``dt`` (fixed at start-up)."""
+    for param in params:
+        if param.name == "mode" and param.value not in MODES:
+            return SetParametersResult(successful=False, reason=f"mode must be one of {', '.join(MODES)}")
+        if param.name in ("robots", "dt"):
+            return SetParametersResult(successful=False, reason=f"{param.name} is fixed when the simulator starts")
+    return SetParametersResult(successful=True)

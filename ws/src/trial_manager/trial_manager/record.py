@@ -1,0 +1,58 @@
+"""A finished trial as the action's result, the JSON summary and its line in ``results.jsonl``.
+
+Times are seconds of simulated time since the trial's start, lengths metres; a robot that never
+failed (never entered B) has ``failure_time`` (``goal_time``) -1 in the result and null in the summary.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flocking_core.trial.spec import TrialResult, TrialSpec
+from flocking_interfaces.msg import RobotOutcome
+
+RESULTS_FILE = "results.jsonl"  # one JSON summary per line, in the record folder
+
+
+def fill_result(result: Any, outcome: TrialResult) -> None:
+    """Write a scored trial into a ``RunTrial.Result``: T, D, I, cost, completion, failures, robots."""
+    result.t, result.d, result.i, result.cost = outcome.T, outcome.D, outcome.I, outcome.C
+    result.completed, result.failures = outcome.completed, outcome.failures
+    for k in range(len(outcome.path_length)):
+        failed_at, entered_at = outcome.failed_at[k], outcome.entered_at[k]
+        result.robots.append(RobotOutcome(
+            robot_id=k, failed=bool(np.isfinite(failed_at)),
+            failure_time=float(failed_at) if np.isfinite(failed_at) else -1.0,
+            reached_goal=bool(np.isfinite(entered_at)),
+            goal_time=float(entered_at) if np.isfinite(entered_at) else -1.0,
+            path_length=float(outcome.path_length[k])))
+
+
+def _times(values: np.ndarray) -> list[float | None]:
+    """Convert per-robot times (s) for JSON: None where the event never happened (NaN)."""
+    return [None if not np.isfinite(v) else float(v) for v in values]
+
+
+def trial_summary(world_name: str, spec: TrialSpec, params_record: dict[str, Any], outcome: TrialResult,
+                  cycles: int, wall: float, message: str) -> dict[str, Any]:
+    """Build the JSON summary of a trial (bag's ``/trial/result``, ``results.jsonl``) in a fixed key order.
+
+    ``spec`` is the goal's spec (its theta, even if SetFailureRate changed it later); ``params_record``
+    says which LD parameters ran (``params_source``, ``params``, maybe ``params_by_robot``); ``wall``
+    is the trial's wall time (s).
+    """
+    return {"world": world_name, "seed": int(spec.seed), "theta": spec.theta, "timeout": spec.timeout,
+            **params_record, "T": outcome.T, "D": outcome.D, "I": outcome.I, "C": outcome.C,
+            "completed": outcome.completed, "failures": outcome.failures, "cycles": cycles,
+            "wall_s": wall, "realtime_factor": outcome.T / wall if wall > 0 else 0.0,
+            "failed_at": _times(outcome.failed_at), "entered_at": _times(outcome.entered_at),
+            "message": message}
+
+
+def append_summary(record_dir: Path, summary: dict[str, Any]) -> None:
+    """Append ``summary`` as one JSON line to ``record_dir/results.jsonl``."""
+    with open(record_dir / RESULTS_FILE, "a", encoding="utf-8") as handle:
+        handle.write(json.dumps(summary) + "\n")
