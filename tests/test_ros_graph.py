@@ -169,7 +169,7 @@ def test_goal_without_parameters_runs_and_records_the_nodes_own(graph, world_fil
 def test_bad_input_refused_and_graph_stays_up(graph, world_file):
     from trial_manager.client import TrialRejected
 
-    proc, client, _ = graph
+    proc, client, record = graph
     # services, no trial running
     assert not client.inject_failure(99).success
     for theta in (1.5, -0.1, float("nan")):
@@ -214,6 +214,8 @@ def test_bad_input_refused_and_graph_stays_up(graph, world_file):
     outcome = box["outcome"]
     # robot 1 injected, then robot 0 (first by index) at the next failure period; the cap is 2 of 5
     assert outcome.failures == 2 and outcome.robots[1]["failed"] and outcome.robots[0]["failed"]
+    line = json.loads((record / "results.jsonl").read_text(encoding="utf-8").splitlines()[-1])
+    assert line["theta"] == 0.0 and [theta for _, theta in line["theta_changes"]] == [1.0]  # the record says so
     assert not proc.failed()
 
 

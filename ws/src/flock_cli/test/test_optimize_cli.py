@@ -11,12 +11,14 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 HERE = Path(__file__).resolve().parent.parent.parent / "flocking_core" / "test"  # the optimiser's test helpers
 sys.path.insert(0, str(HERE))
 
+from test_optimize_experiment import bad  # type: ignore[import-not-found]  # noqa: E402  (on sys.path above)
 from test_optimize_runner import snapshot  # type: ignore[import-not-found]  # noqa: E402  (on sys.path above)
 
 
@@ -166,3 +168,26 @@ def test_evaluator_plug_in_and_report_command(tmp_path, capsys):
     assert " 0 trials evaluated" in capsys.readouterr().out
     assert main(["report", str(db), "--out", str(tmp_path / "rep")]) == 0
     assert (tmp_path / "rep" / "report.md").is_file() and (tmp_path / "rep" / "fig5_performance.png").is_file()
+
+
+def test_bad_file_errors_before_any_trial(tmp_path, monkeypatch):
+    """The CLI validates the file before it opens the store or evaluates anything."""
+    import yaml
+
+    import flocking_core.optimize.backends as backends
+    from flock_cli.optimize_cli import main
+
+    calls: list[tuple[Any, ...]] = []
+
+    def record(*args: Any) -> list[Any]:
+        calls.append(args)
+        return []
+
+    monkeypatch.setattr(backends, "eval_chunk", record)
+    for path, value in ((("grids", "Q"), [1.0]), (("grids", "V"), []), (("optimizer", "eta"), 1.5),
+                        (("optimizer", "epsilon"), 1)):
+        f = tmp_path / "bad.yaml"
+        f.write_text(yaml.safe_dump(bad(path, value)))
+        db = tmp_path / "r.sqlite"
+        assert main(["optimize", "--experiment", str(f), "--db", str(db), "--quiet"]) == 2
+        assert not db.exists() and not calls

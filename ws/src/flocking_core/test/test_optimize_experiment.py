@@ -3,7 +3,6 @@ import copy
 from typing import Any
 
 import pytest
-import yaml
 
 from flocking_core.ld.params import DEFAULT_GRIDS, PARAM_NAMES
 from flocking_core.optimize.experiment import ExperimentError
@@ -98,27 +97,6 @@ def test_bad_experiment_names_the_field(path, value, field):
         experiment_from_dict(bad(path, value), source="bad.yaml")
     assert str(err.value).startswith("bad.yaml: ")
     assert field in str(err.value)
-
-
-def test_bad_file_errors_before_any_trial(tmp_path, monkeypatch):
-    """The CLI validates the file before it opens the store or evaluates anything."""
-    import flocking_core.optimize.backends as backends
-    from flock_cli.optimize_cli import main
-
-    calls: list[tuple[Any, ...]] = []
-
-    def record(*args: Any) -> list[Any]:
-        calls.append(args)
-        return []
-
-    monkeypatch.setattr(backends, "eval_chunk", record)
-    for path, value in ((("grids", "Q"), [1.0]), (("grids", "V"), []), (("optimizer", "eta"), 1.5),
-                        (("optimizer", "epsilon"), 1)):
-        f = tmp_path / "bad.yaml"
-        f.write_text(yaml.safe_dump(bad(path, value)))
-        db = tmp_path / "r.sqlite"
-        assert main(["optimize", "--experiment", str(f), "--db", str(db), "--quiet"]) == 2
-        assert not db.exists() and not calls
 
 
 def test_unknown_experiment_and_unreadable_yaml(tmp_path):

@@ -29,9 +29,9 @@ def test_summary_keys_in_order_and_nulls_for_no_event(tmp_path):
     spec = TrialSpec(theta=0.01, seed=4, timeout=40.0)
     params = {"params_source": "goal", "params": spec.params.as_dict()}
     summary = trial_summary("tiny", spec, params, OUTCOME, cycles=125, wall=2.5, message="")
-    assert list(summary) == ["world", "seed", "theta", "timeout", "params_source", "params", "T", "D", "I", "C",
-                             "completed", "failures", "cycles", "wall_s", "realtime_factor", "failed_at",
-                             "entered_at", "message"]
+    assert list(summary) == ["world", "seed", "theta", "theta_changes", "timeout", "params_source", "params",
+                             "T", "D", "I", "C", "completed", "failures", "cycles", "wall_s", "realtime_factor",
+                             "failed_at", "entered_at", "message"]
     assert summary["realtime_factor"] == 5.0
     assert summary["failed_at"] == [None, 4.0, None] and summary["entered_at"] == [10.0, None, 12.5]
     assert trial_summary("tiny", spec, params, OUTCOME, 125, 0.0, "")["realtime_factor"] == 0.0

@@ -72,6 +72,7 @@ class TrialManager(Node):
         # Taps only when recording (set at start-up, so they are matched before the first trial).
         self.recorder = TrialRecorder(self, robots, taps=bool(self.get_parameter("record_dir").value))
         self.trials = 0  # trials started
+        self.theta_changes: list[tuple[float, float]] = []  # SetFailureRate during the running trial: (s, theta)
         self.rejections = 0  # numbers the messages on ~/rejected (a client skips repeats)
 
     def _declare_parameters(self) -> None:
@@ -134,6 +135,7 @@ class TrialManager(Node):
             return response
         assert book is not None
         book.spec = spec
+        self.theta_changes.append((book.step * self.dt, spec.theta))
         response.success = True
         response.message = f"theta = {spec.theta} for the running trial, from its next failure period"
         return response
@@ -187,13 +189,15 @@ class TrialManager(Node):
         poses, start_ns = await self._start_poses(spec, world, name)
         self.trials += 1
         book = TrialBook(world, spec, self.dt)
+        self.theta_changes = []
         book.mark_start(poses)
         wall = await self.cycles.drive(book, poses, start_ns, goal_handle)
         outcome = book.result()
         fill_result(result, outcome)
         if goal_handle.is_cancel_requested:
             result.message = "canceled"
-        summary = trial_summary(world.name, spec, record, outcome, book.step, wall, result.message)
+        summary = trial_summary(world.name, spec, record, outcome, book.step, wall, result.message,
+                                self.theta_changes)
         self.cycles.publish_status(book, running=False)
         if self.recorder.recording:
             await self.wait.sleep(RECORD_DRAIN)  # the last commands and poses are still on their way

@@ -37,14 +37,17 @@ def _times(values: np.ndarray) -> list[float | None]:
 
 
 def trial_summary(world_name: str, spec: TrialSpec, params_record: dict[str, Any], outcome: TrialResult,
-                  cycles: int, wall: float, message: str) -> dict[str, Any]:
+                  cycles: int, wall: float, message: str,
+                  theta_changes: list[tuple[float, float]] | None = None) -> dict[str, Any]:
     """Build the JSON summary of a trial (bag's ``/trial/result``, ``results.jsonl``) in a fixed key order.
 
-    ``spec`` is the goal's spec (its theta, even if SetFailureRate changed it later); ``params_record``
+    ``spec`` is the goal's spec (its theta, even if SetFailureRate changed it later); ``theta_changes``
+    lists each such change as [time (s since the trial's start), new theta]; ``params_record``
     says which LD parameters ran (``params_source``, ``params``, maybe ``params_by_robot``); ``wall``
     is the trial's wall time (s).
     """
-    return {"world": world_name, "seed": int(spec.seed), "theta": spec.theta, "timeout": spec.timeout,
+    return {"world": world_name, "seed": int(spec.seed), "theta": spec.theta,
+            "theta_changes": [[float(t), float(theta)] for t, theta in theta_changes or []], "timeout": spec.timeout,
             **params_record, "T": outcome.T, "D": outcome.D, "I": outcome.I, "C": outcome.C,
             "completed": outcome.completed, "failures": outcome.failures, "cycles": cycles,
             "wall_s": wall, "realtime_factor": outcome.T / wall if wall > 0 else 0.0,
