@@ -14,6 +14,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pybullet</exec_depend>
   <exec_depend>python3-rich</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -15,7 +15,9 @@
   <exec_depend>flocking_interfaces</exec_depend>
   <exec_depend>flocking_core</exec_depend>
   <exec_depend>flocking_ros</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

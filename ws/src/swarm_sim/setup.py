@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'swarm_sim = swarm_sim.sim_node:main',
+            'overhead_camera = swarm_sim.camera_node:main',
         ],
     },
 )

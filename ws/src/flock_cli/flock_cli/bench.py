@@ -10,6 +10,7 @@ import tempfile
 import time
 from typing import Any, Callable
 
+from flock_cli.bench_tracker import add_tracker_arguments, bench_tracker
 from flock_cli.options import FORMATTER, add_graph_options, check_world, graph_config
 from flocking_core.ld.params import LDParams
 from flocking_core.trial.task import F_DEFAULT_THETA
@@ -143,7 +144,7 @@ def _target(sub: argparse._SubParsersAction, name: str, run: Callable[[argparse.
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add the ``bench`` sub-command and its targets ``engine``, ``optimize`` and ``ros``."""
+    """Add the ``bench`` sub-command and its targets ``engine``, ``optimize``, ``ros`` and ``tracker``."""
     bench = sub.add_parser("bench", help="measure speed and memory; the last line printed is JSON")
     targets = bench.add_subparsers(dest="bench", metavar="TARGET")
     targets.required = True
@@ -163,3 +164,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     ros.add_argument("--theta", type=float, default=0.0, help="failure probability of the timed trial")
     ros.add_argument("--seed", type=int, default=1)
     ros.add_argument("--timeout", type=float, default=600.0, help="simulated seconds before the trial times out")
+    tracker = _target(targets, "tracker", bench_tracker,
+                      "overhead camera tracker against ground truth: RMSE, ID switches, MOTA, IDF1, frames/s")
+    add_tracker_arguments(tracker)

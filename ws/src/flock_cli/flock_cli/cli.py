@@ -11,13 +11,13 @@ import argparse
 import sys
 from typing import Sequence
 
-from flock_cli import bench, graph_cli, optimize_cli, protocol_cli, trial_cli
+from flock_cli import bench, calibrate_cli, graph_cli, optimize_cli, protocol_cli, trial_cli
 from flock_cli.options import FORMATTER
 from flocking_core.ld.params import ParameterError
 from flocking_core.world.layout import WorldError
 
 USER_ERRORS: tuple[type[BaseException], ...] = (ParameterError, WorldError, ValueError, OSError)
-COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, protocol_cli)  # in the order ``flock --help`` lists them
+COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, protocol_cli, calibrate_cli)  # the order ``flock --help`` lists
 
 
 def build_parser() -> argparse.ArgumentParser:

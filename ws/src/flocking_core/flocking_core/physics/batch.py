@@ -6,7 +6,7 @@ import numpy as np
 from flocking_core.world.geometry import build_proximity_grid, segments_to_boxes
 from flocking_core.world.kinematics import drive_step
 from flocking_core.world.layout import RobotModel, World
-from flocking_core.world.sensing import cast_ir, pairwise_d2
+from flocking_core.world.sensing import IrCaster
 
 
 class BatchBackend:
@@ -21,11 +21,7 @@ class BatchBackend:
         self.n = world.robots
         self._boxes = segments_to_boxes(world.segments)
         self._contact_grid = build_proximity_grid(world.arena_side, world.cylinders, self._boxes, robot.radius)
-        self._ir_grid = build_proximity_grid(world.arena_side, world.cylinders, self._boxes,
-                                             robot.radius + robot.ir_max_range)
-        angles = robot.ir_angle_array()
-        self._ir_cos = np.cos(angles)
-        self._ir_sin = np.sin(angles)
+        self._ir = IrCaster(world, robot)
         self._px = np.zeros(self.n)
         self._py = np.zeros(self.n)
         self._heading = np.zeros(self.n)
@@ -60,13 +56,4 @@ class BatchBackend:
 
     def ir_readings(self) -> np.ndarray:
         """Return the IR readings (n, sensors), m from each robot's rim."""
-        d2 = np.empty((self.n, self.n))
-        pairwise_d2(self._px, self._py, d2)
-        cos_h = np.cos(self._heading)
-        sin_h = np.sin(self._heading)
-        out = np.empty((self.n, len(self._ir_cos)))
-        for i in range(self.n):
-            cast_ir(i, self._px, self._py, cos_h, sin_h, d2, self.robot.radius, self._ir_cos, self._ir_sin,
-                    self.robot.ir_max_range, self.robot.ir_min_range, self.robot.ir_max_range,
-                    self.world.arena_side, self.world.cylinders, self._boxes, self._ir_grid, out[i])
-        return out
+        return self._ir.readings(self._px, self._py, self._heading)

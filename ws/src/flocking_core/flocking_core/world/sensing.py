@@ -15,8 +15,20 @@ import numpy as np
 from numba import njit
 
 from flocking_core.ld.params import PARAM_BOUNDS
+from flocking_core.ld.robot import RobotModel
 from flocking_core.rng import STREAM_BEARING_NOISE, STREAM_RANGE_NOISE, normal
-from flocking_core.world.geometry import INF, WALL_BIT, grid_mask, obstacle_bit, ray_box, ray_circle, ray_walls
+from flocking_core.world.geometry import (
+    INF,
+    WALL_BIT,
+    build_proximity_grid,
+    grid_mask,
+    obstacle_bit,
+    ray_box,
+    ray_circle,
+    ray_walls,
+    segments_to_boxes,
+)
+from flocking_core.world.layout import World
 
 MAX_ROBOTS = 1024  # noise counters are laid out per (step, robot, slot) with this stride
 SENSOR_RANGE = PARAM_BOUNDS["M"][1]  # m: the emulated range/bearing sensor's physical reach (the largest M)
@@ -158,6 +170,35 @@ def _ray(x: float, y: float, c: float, s: float, radius: float, sensor_cos: floa
     dx = c * sensor_cos - s * sensor_sin
     dy = s * sensor_cos + c * sensor_sin
     return dx, dy, x + radius * dx, y + radius * dy
+
+
+class IrCaster:
+    """IR readings of every robot from poses alone (the batch backend's casts, and the tracker's emulation)."""
+
+    def __init__(self, world: World, robot: RobotModel) -> None:
+        self.world = world
+        self.robot = robot
+        self._boxes = segments_to_boxes(world.segments)
+        self._grid = build_proximity_grid(world.arena_side, world.cylinders, self._boxes,
+                                          robot.radius + robot.ir_max_range)
+        angles = robot.ir_angle_array()
+        self._cos = np.cos(angles)
+        self._sin = np.sin(angles)
+
+    def readings(self, px: np.ndarray, py: np.ndarray, heading: np.ndarray) -> np.ndarray:
+        """Return the IR readings (n, sensors), m from each rim, of robots at (px, py) m heading rad (world frame)."""
+        n = px.shape[0]
+        d2 = np.empty((n, n))
+        pairwise_d2(px, py, d2)
+        cos_h = np.cos(heading)
+        sin_h = np.sin(heading)
+        out = np.empty((n, len(self._cos)))
+        robot = self.robot
+        for i in range(n):
+            cast_ir(i, px, py, cos_h, sin_h, d2, robot.radius, self._cos, self._sin, robot.ir_max_range,
+                    robot.ir_min_range, robot.ir_max_range, self.world.arena_side, self.world.cylinders,
+                    self._boxes, self._grid, out[i])
+        return out
 
 
 def emulate_range_bearing(poses: np.ndarray, sensor_range: float, goal: tuple[float, float],

@@ -1,0 +1,47 @@
+"""The tracker node's ROS parameters (descriptions and ranges) and the tracker configuration they give."""
+from __future__ import annotations
+
+from rclpy.node import Node
+
+from flocking_core.vision.track import HEADING_SOURCES, TrackerConfig
+from flocking_ros.adapter import float_range, int_range, text
+
+
+def declare_parameters(node: Node) -> None:
+    """Declare the tracker's parameters on ``node`` (all read at start-up)."""
+    node.declare_parameter("world", "obs1", text("world name or YAML path (obstacles for IR, goal)", read_only=True))
+    node.declare_parameter("robots", 0, int_range("robots tracked (0 = the world's count)", 0, 200, read_only=True))
+    node.declare_parameter("robot_model", "moorebot", text("robot model name or YAML path", read_only=True))
+    node.declare_parameter("marker_mode", "position", text("position (identical discs) or aruco (id k on robot k)",
+                                                           read_only=True))
+    node.declare_parameter("aruco_dictionary", "DICT_4X4_50", text("OpenCV ArUco dictionary", read_only=True))
+    node.declare_parameter("marker_height", 0.0, float_range("height of the markers above the floor (m)", 0.0, 2.0,
+                                                             read_only=True))
+    node.declare_parameter("calibration", "", text(
+        "calibration YAML (camera_info layout + floor_homography); required, the node refuses frames without it",
+        read_only=True))
+    node.declare_parameter("source", "", text(
+        "'' = subscribe to /camera/image_raw + /camera/camera_info; else a cv2.VideoCapture device index, file or URL",
+        read_only=True))
+    node.declare_parameter("rate", 30.0, float_range("VideoCapture source: frames read per second", 0.1, 240.0,
+                                                     read_only=True))
+    node.declare_parameter("init_topic", "/sim/poses", text(
+        "PoseArray of start poses: a jump of any robot by more than reinit_jump re-initialises the tracks; '' = none",
+        read_only=True))
+    node.declare_parameter("reinit_jump", 0.2, float_range("jump (m) in init_topic's poses that means a new trial",
+                                                           0.0, 100.0, read_only=True))
+    node.declare_parameter("camera_timeout", 1.0, float_range("no frame for this long (s) is a diagnostics error",
+                                                              0.01, 600.0))
+    node.declare_parameter("gate_m", 0.15, float_range("assignment gate (m)", 0.001, 10.0, read_only=True))
+    node.declare_parameter("coast_s", 0.5, float_range("a track without detections coasts this long (s), then LOST",
+                                                       0.0, 60.0, read_only=True))
+    node.declare_parameter("max_speed", 0.5, float_range("robots' top speed (m/s)", 0.0, 10.0, read_only=True))
+    node.declare_parameter("heading_from", "auto", text(f"heading source: {', '.join(HEADING_SOURCES)}",
+                                                        read_only=True))
+
+
+def tracker_config(node: Node) -> TrackerConfig:
+    """Return the tracker configuration from ``node``'s parameters."""
+    value = node.get_parameter
+    return TrackerConfig(gate_m=float(value("gate_m").value), coast_s=float(value("coast_s").value),
+                         max_speed=float(value("max_speed").value), heading_from=str(value("heading_from").value))

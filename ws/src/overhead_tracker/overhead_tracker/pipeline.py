@@ -1,0 +1,162 @@
+"""The tracker's ROS-free pipeline: frame -> detections (world) -> tracks -> the inputs of every robot's sensing.
+
+World frame REP-103 (m, rad). A ``Detector`` turns an image into world detections (m, 3) = (x, y,
+heading NaN if unknown) and marker ids (or None in position mode). The pipeline owns one
+``PositionTracker`` of ``robots`` tracks, created by ``reset`` from the trial's start poses.
+
+Sensing rule (no sensing from a guess): only a robot whose track is TRACKED and took a detection in
+this frame gets sensing (a track without one is reported COASTING, even at age 0);
+a COASTING robot (no detection, predicted pose) gets none but still appears, at its prediction, in the
+others' range/bearing and IR (for at most the tracker's ``coast_s``); a LOST robot gets none and is left
+out of the others' sensing (parked far outside every sensor's reach). A bad frame (wrong dtype, shape
+or size, a detector error) gives no sensing at all and leaves the tracks untouched.
+
+Initialisation from detections (``reset_from_detections``, for a real lab): exactly ``robots``
+detections are needed; in ArUco mode robot k is the marker with id k (ids 0..robots-1, each once); in
+position mode the robots are numbered in order of increasing world x (ties by y), so the operator
+lines robots 0..n-1 up along +x before a trial.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from flocking_core.vision.camera import Calibration
+from flocking_core.vision.detect import PositionConfig, detect_aruco, detect_position, to_world
+from flocking_core.vision.track import COASTING, LOST, TRACKED, PositionTracker, TrackerConfig
+
+Detector = Callable[[np.ndarray], tuple[np.ndarray, "np.ndarray | None"]]
+PARK_X = -1.0e6  # m: where a LOST robot is put for the others' sensing (outside every sensor's reach)
+PARK_STEP = 100.0  # m: spacing of parked robots, so that they never sense each other either
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """One processed frame at time ``t`` (s).
+
+    ``poses`` (n, 3) world (NaN when LOST), ``state`` (n,) TRACKED/COASTING/LOST, ``sensed`` (n,) the
+    robots that get sensing; ``detections`` and ``extra`` counts; ``error`` '' or why the frame was refused.
+    """
+
+    t: float
+    poses: np.ndarray
+    state: np.ndarray
+    sensed: np.ndarray
+    detections: int
+    extra: int
+    error: str = ""
+
+
+def check_frame(image: object, width: int = 0, height: int = 0) -> np.ndarray:
+    """Return ``image`` as an 8-bit (H, W) or (H, W, 3) array; ValueError on anything else or on a size mismatch.
+
+    ``width`` and ``height`` (pixels, 0 = any) are the calibration's image size.
+    """
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+        raise ValueError(f"frame must be an 8-bit numpy image, got {type(image).__name__} "
+                         f"{getattr(image, 'dtype', '')}")
+    if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3) or image.size == 0:
+        raise ValueError(f"frame must be (H, W) mono8 or (H, W, 3) bgr8, got shape {image.shape}")
+    if (width and image.shape[1] != width) or (height and image.shape[0] != height):
+        raise ValueError(f"frame is {image.shape[1]}x{image.shape[0]}, the calibration is {width}x{height}")
+    return image
+
+
+def sensing_poses(frame: FrameResult) -> np.ndarray:
+    """Return the poses (n, 3) the sensing is emulated from: LOST robots parked out of reach (see module doc)."""
+    poses = np.array(frame.poses, dtype=np.float64)
+    lost = np.flatnonzero(frame.state == LOST)
+    poses[lost, 0] = PARK_X - PARK_STEP * np.arange(lost.size)
+    poses[lost, 1] = PARK_X
+    poses[lost, 2] = 0.0
+    return poses
+
+
+def initial_order(detections: np.ndarray, ids: np.ndarray | None, robots: int) -> np.ndarray:
+    """Return the start poses (robots, 3) from one frame's detections (module doc's rule); ValueError if unclear."""
+    detections = np.asarray(detections, dtype=np.float64).reshape(-1, 3)
+    if detections.shape[0] != robots:
+        raise ValueError(f"need exactly {robots} detections to initialise, got {detections.shape[0]}")
+    if ids is not None:
+        ids = np.asarray(ids, dtype=np.int64)
+        if sorted(ids.tolist()) != list(range(robots)):
+            raise ValueError(f"need marker ids 0..{robots - 1} once each, got {sorted(ids.tolist())}")
+        order = np.argsort(ids)
+    else:
+        order = np.lexsort((detections[:, 1], detections[:, 0]))
+    poses = detections[order].copy()
+    poses[np.isnan(poses[:, 2]), 2] = 0.0
+    return poses
+
+
+class TrackingPipeline:
+    """Frame -> detections -> tracks for ``robots`` robots (see the module doc); ROS-free."""
+
+    def __init__(self, robots: int, detector: Detector, config: TrackerConfig | None = None,
+                 width: int = 0, height: int = 0) -> None:
+        self.robots = robots
+        self.detector = detector
+        self.config = config or TrackerConfig()
+        self.width = width  # pixels: the calibration's image size (0 = not checked)
+        self.height = height
+        self.tracker: PositionTracker | None = None
+        self.last_error = ""
+
+    @property
+    def initialised(self) -> bool:
+        """Whether the tracks exist (after a reset)."""
+        return self.tracker is not None
+
+    def reset(self, poses: np.ndarray, t: float) -> None:
+        """Start the tracks at ``poses`` (robots, 3) world, time ``t`` (s)."""
+        poses = np.asarray(poses, dtype=np.float64)
+        if poses.shape != (self.robots, 3) or not np.all(np.isfinite(poses)):
+            raise ValueError(f"start poses must be finite, shape ({self.robots}, 3), got {poses.shape}")
+        self.tracker = PositionTracker(poses, self.config, t0=t)
+
+    def reset_from_detections(self, image: np.ndarray, t: float) -> np.ndarray:
+        """Start the tracks from the detections in ``image`` (module doc); return the poses or raise ValueError."""
+        detections, ids = self.detector(check_frame(image, self.width, self.height))
+        poses = initial_order(detections, ids, self.robots)
+        self.reset(poses, t)
+        return poses
+
+    def process(self, image: object, t: float) -> FrameResult:
+        """Track one frame captured at ``t`` (s); a refused frame gives ``error`` and no sensing."""
+        if self.tracker is None:
+            return self._refused(t, "not initialised: no start poses yet (reposition or ~/reset)")
+        try:
+            detections, ids = self.detector(check_frame(image, self.width, self.height))
+            detections = np.asarray(detections, dtype=np.float64).reshape(-1, 3)
+            frame = self.tracker.update(t, detections, ids)  # ValueError on a frame older than the last
+        except ValueError as error:
+            return self._refused(t, str(error))
+        # a track that took no detection in this frame is not TRACKED here, even at age 0 (the start frame)
+        state = np.where((frame.state == TRACKED) & (frame.detection < 0), COASTING, frame.state)
+        self.last_error = ""
+        return FrameResult(t, np.asarray(frame.poses), state, state == TRACKED, detections.shape[0], int(frame.extra))
+
+    def _refused(self, t: float, error: str) -> FrameResult:
+        self.last_error = error
+        n = self.robots
+        state = np.full(n, LOST if self.tracker is None else COASTING, dtype=np.int64)
+        return FrameResult(t, np.full((n, 3), np.nan), state, np.zeros(n, dtype=bool), 0, 0, error)
+
+
+def vision_detector(marker_mode: str, calibration: Calibration, marker_height: float = 0.0,
+                    dictionary: str = "DICT_4X4_50", config: PositionConfig | None = None) -> Detector:
+    """Return the ``flocking_core.vision.detect`` detector of ``marker_mode`` ("position" or "aruco").
+
+    ``marker_height`` (m) is the markers' height above the floor; ids are None in position mode.
+    """
+    if marker_mode == "position":
+        def detect_discs(image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+            return to_world(detect_position(image, config), calibration, marker_height)[0], None
+        return detect_discs
+    if marker_mode == "aruco":
+        def detect_tags(image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+            return to_world(detect_aruco(image, dictionary), calibration, marker_height)
+        return detect_tags
+    raise ValueError(f"marker_mode must be 'position' or 'aruco', got '{marker_mode}'")

@@ -1,0 +1,257 @@
+"""``overhead_tracker`` node: camera frames -> tracked poses and every robot's emulated sensing.
+
+Input: ``/camera/image_raw`` (sensor_msgs/Image bgr8, rgb8 or mono8) + ``/camera/camera_info``
+(sensor QoS) from any camera driver, or, with parameter ``source`` set, frames read by
+``cv2.VideoCapture`` at ``rate``. The ``calibration`` YAML (camera_info layout plus the floor
+homography, see ``flocking_core.vision.camera``) is required: without one, or with a frame or a
+camera_info of another size, every frame is refused (log, diagnostics) and nothing is published.
+
+Per frame (``overhead_tracker.pipeline``): detection, world coordinates, tracking, then
+``/tracker/poses`` (PoseArray, world frame, robot k = pose k; a LOST robot's pose is NaN),
+``/tracker/tracks`` (std_msgs/String JSON: stamp_ns, cycle, state per robot 0 TRACKED 1 COASTING 2 LOST,
+age_s, detections, extra), the sensing of every TRACKED robot through
+``flocking_ros.sensing_io.SensingPublisher`` (the simulator's topics and messages, stamped with the
+frame's capture stamp; IR cast from the tracked poses by ``flocking_core.world.sensing.IrCaster``),
+``/tracker/image_annotated`` (only while someone subscribes) and, once a second, ``/diagnostics``.
+A robot that is not TRACKED gets no sensing, so its LD node runs no new cycle and commands nothing
+new (stopping a robot whose commands went stale is the robot side's job).
+
+Start poses: a PoseArray on ``init_topic`` (the simulator's ``/sim/poses``) initialises the tracks
+when there are none yet, or when some robot's pose jumped by more than ``reinit_jump`` since the
+previous message there (a reposition: a new trial), at the next frame's capture time; the per-cycle
+ground truth in between is never used. In a real lab ``~/reset`` (std_srvs/Trigger) initialises
+from the next frame's detections (rule in ``overhead_tracker.pipeline``). The sensing ``cycle``
+restarts at 0 with each initialisation.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from typing import Any
+
+import cv2
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseArray
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from flocking_core.checks import ModelError
+from flocking_core.ld.robot import load_robot
+from flocking_core.vision.camera import Calibration, load_calibration
+from flocking_core.vision.render import MARKER_MODES
+from flocking_core.world.layout import with_robot_count
+from flocking_core.world.sensing import IrCaster
+from flocking_ros.adapter import (
+    NS_PER_S,
+    QUIET_PUB,
+    QUIET_SUB,
+    RELIABLE,
+    SENSOR,
+    fill_pose_array,
+    poses_from_pose_array,
+    stamp_ns,
+)
+from flocking_ros.image_io import image_from_msg, image_to_msg
+from flocking_ros.sensing_io import SensingPublisher
+from flocking_ros.spin import spin_nodes
+
+from .annotate import annotate
+from .diagnostics import TrackerStats
+from .parameters import declare_parameters, tracker_config
+from .pipeline import FrameResult, TrackingPipeline, sensing_poses, vision_detector
+
+
+class TrackerNode(Node):
+    """The overhead tracker: see the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("overhead_tracker", **kwargs)
+        declare_parameters(self)
+        value = self.get_parameter
+        self.robot = load_robot(value("robot_model").value)
+        self.world = with_robot_count(value("world").value, int(value("robots").value))
+        self.n = self.world.robots
+        mode = str(value("marker_mode").value)
+        if mode not in MARKER_MODES:
+            raise ValueError(f"marker_mode must be one of {', '.join(MARKER_MODES)}, got '{mode}'")
+        self.calibration = self._load_calibration(str(value("calibration").value))
+        cal = self.calibration
+        detector = vision_detector(mode, cal, float(value("marker_height").value),
+                                   str(value("aruco_dictionary").value)) if cal else _no_calibration
+        self.pipeline = TrackingPipeline(self.n, detector, tracker_config(self), cal.width if cal else 0,
+                                         cal.height if cal else 0)
+        self.ir = IrCaster(self.world, self.robot)
+        self.stats = TrackerStats(float(value("camera_timeout").value))
+        self.cycle = 0  # sensing cycles since the tracks were initialised
+        self.reset_requested = False
+        self.last_init: np.ndarray | None = None  # the previous init_topic poses
+        self.pending_init: np.ndarray | None = None  # start poses, applied at the next frame's time
+        self.camera_info_error = ""
+        self._create_io()
+        self.get_logger().info(f"tracking {self.n} robots in {self.world.name}, markers "
+                               f"{value('marker_mode').value}, calibration {value('calibration').value or 'none'}")
+
+    def _load_calibration(self, path: str) -> Calibration | None:
+        try:
+            if not path:
+                raise ModelError("parameter 'calibration' is empty: a calibration YAML is required")
+            return load_calibration(path)
+        except (ModelError, OSError, ValueError) as error:
+            self.get_logger().error(f"no calibration, every frame will be refused: {error}")
+            return None
+
+    def _create_io(self) -> None:
+        self.sensing = SensingPublisher(self, self.n, self.robot)
+        self.poses_pub = self.create_publisher(PoseArray, "/tracker/poses", RELIABLE, event_callbacks=QUIET_PUB)
+        self.tracks_pub = self.create_publisher(String, "/tracker/tracks", RELIABLE, event_callbacks=QUIET_PUB)
+        self.image_pub = self.create_publisher(Image, "/tracker/image_annotated", SENSOR, event_callbacks=QUIET_PUB)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE, event_callbacks=QUIET_PUB)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        init_topic = str(self.get_parameter("init_topic").value)
+        if init_topic:
+            self.create_subscription(PoseArray, init_topic, self._on_init_poses, RELIABLE, event_callbacks=QUIET_SUB)
+        source = str(self.get_parameter("source").value)
+        self.capture: cv2.VideoCapture | None = None
+        if source:
+            self.capture = cv2.VideoCapture(int(source) if source.isdigit() else source)
+            if not self.capture.isOpened():
+                self.get_logger().error(f"cannot open video source '{source}': every read is refused")
+            self.create_timer(1.0 / float(self.get_parameter("rate").value), self._on_capture)
+        else:
+            self.create_subscription(Image, "/camera/image_raw", self._on_image, SENSOR, event_callbacks=QUIET_SUB)
+            self.create_subscription(CameraInfo, "/camera/camera_info", self._on_camera_info, SENSOR,
+                                     event_callbacks=QUIET_SUB)
+        self.pose_array = PoseArray()
+        self.pose_array.header.frame_id = "world"
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    # ------------------------------------------------------------------ inputs
+    def _on_image(self, msg: Image) -> None:
+        stamp = stamp_ns(msg.header.stamp)
+        try:
+            image = image_from_msg(msg)
+        except ValueError as error:
+            self._refuse(str(error))
+            return
+        self.track(image, stamp)
+
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        cal = self.calibration
+        if cal is not None and (msg.width, msg.height) != (cal.width, cal.height):
+            self.camera_info_error = (f"camera_info is {msg.width}x{msg.height}, "
+                                      f"the calibration {cal.width}x{cal.height}")
+        else:
+            self.camera_info_error = ""
+
+    def _on_capture(self) -> None:
+        if self.capture is None:
+            return
+        ok, image = self.capture.read()
+        if not ok:
+            self._refuse("video source gave no frame")
+            return
+        self.track(image, self.get_clock().now().nanoseconds)
+
+    def _on_init_poses(self, msg: PoseArray) -> None:
+        poses = poses_from_pose_array(msg)
+        if poses.shape != (self.n, 3):
+            self.get_logger().warning(f"init poses have shape {poses.shape}, expected ({self.n}, 3): ignored")
+            return
+        previous, self.last_init = self.last_init, poses
+        jump = float(self.get_parameter("reinit_jump").value)
+        if self.pipeline.initialised and previous is not None and \
+                np.max(np.hypot(*(poses[:, :2] - previous[:, :2]).T)) <= jump:
+            return
+        self.pending_init = poses
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.reset_requested = True
+        response.success = True
+        response.message = "the tracks are initialised from the next frame's detections"
+        return response
+
+    # ------------------------------------------------------------------ one frame
+    def track(self, image: np.ndarray, stamp: int) -> FrameResult | None:
+        """Track one frame captured at ``stamp`` (ns) and publish its outputs; return the result."""
+        if self.camera_info_error:
+            self._refuse(self.camera_info_error)
+            return None
+        t = stamp / NS_PER_S
+        if self.pending_init is not None:
+            self.pipeline.reset(self.pending_init, t)
+            self.pending_init = None
+            self.cycle = 0
+            self.get_logger().info("tracks initialised from the start poses on the init topic")
+        if self.reset_requested:
+            self.reset_requested = False
+            try:
+                self.pipeline.reset_from_detections(image, t)
+                self.cycle = 0
+                self.get_logger().info("tracks initialised from the detections")
+            except ValueError as error:
+                self.get_logger().error(f"~/reset failed: {error}")
+        result = self.pipeline.process(image, t)
+        if result.error:
+            self._refuse(result.error)
+            return result
+        self.stats.frame(time.monotonic(), "", result.state, result.detections, result.extra)
+        self._publish_tracks(result, stamp)
+        sensed = set(np.flatnonzero(result.sensed).tolist())
+        if sensed:
+            poses = sensing_poses(result)
+            ir = self.ir.readings(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
+                                  np.ascontiguousarray(poses[:, 2]))
+            self.sensing.publish(poses, ir, self.world.goal_centre, stamp, self.cycle, only=sensed)
+            self.stats.latency(self.get_clock().now().nanoseconds / NS_PER_S - t)
+            self.cycle += 1
+        if self.calibration is not None and self.image_pub.get_subscription_count():
+            drawn = annotate(image, self.calibration, result.poses, result.state, self.robot.radius)
+            self.image_pub.publish(image_to_msg(drawn, stamp))
+        return result
+
+    def _publish_tracks(self, result: FrameResult, stamp: int) -> None:
+        fill_pose_array(self.pose_array, result.poses, stamp)
+        self.poses_pub.publish(self.pose_array)
+        self.tracks_pub.publish(String(data=json.dumps({
+            "stamp_ns": stamp, "cycle": self.cycle, "state": result.state.tolist(),
+            "detections": result.detections, "extra": result.extra})))
+
+    def _refuse(self, error: str) -> None:
+        if error != self.stats.last_error:
+            self.get_logger().warning(f"frame refused: {error}")
+        self.stats.frame(time.monotonic(), error)
+
+    def _publish_diagnostics(self) -> None:
+        level, message, values = self.stats.status(time.monotonic())
+        status = DiagnosticStatus(level=bytes([level]), name="overhead_tracker", message=message,
+                                  hardware_id=self.calibration.name if self.calibration else "")
+        status.values = [KeyValue(key=key, value=val) for key, val in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(array)
+
+
+def _no_calibration(image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Refuse every frame: the node has no calibration."""
+    raise ValueError("no calibration loaded (parameter 'calibration'): frames cannot be mapped to the world")
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the tracker node until shutdown; exit status 2 on a bad parameter, world or robot model."""
+    rclpy.init(args=args)
+    try:
+        node = TrackerNode()
+    except (ModelError, ValueError, OSError) as error:
+        print(f"overhead_tracker: error: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    return spin_nodes([node])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

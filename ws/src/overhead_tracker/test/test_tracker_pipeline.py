@@ -1,0 +1,127 @@
+"""The tracker's ROS-free pipeline: stand-in detectors, rendered frames, the sensing rule and the statistics."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flocking_core.ld.robot import load_robot
+from flocking_core.vision.camera import Calibration, CameraModel
+from flocking_core.vision.render import RenderConfig, Renderer
+from flocking_core.vision.track import COASTING, LOST, TRACKED, TrackerConfig
+from flocking_core.world.geometry import start_poses
+from flocking_core.world.layout import with_robot_count
+from overhead_tracker.annotate import annotate
+from overhead_tracker.diagnostics import ERROR, OK, WARN, TrackerStats
+from overhead_tracker.pipeline import (
+    PARK_X,
+    FrameResult,
+    TrackingPipeline,
+    check_frame,
+    initial_order,
+    sensing_poses,
+    vision_detector,
+)
+
+POSES = np.array([[1.0, 1.0, 0.0], [2.0, 1.5, 1.0], [3.0, 0.5, -2.0]])
+IMAGE = np.zeros((20, 30, 3), dtype=np.uint8)
+
+
+class StandIn:
+    """A detector that returns whatever the test puts in ``detections`` (world (m, 3)), ignoring the image."""
+
+    def __init__(self) -> None:
+        self.detections = POSES.copy()
+
+    def __call__(self, image: np.ndarray) -> tuple[np.ndarray, None]:
+        return self.detections, None
+
+
+def test_frames_are_refused_until_initialised_and_when_malformed() -> None:
+    detector = StandIn()
+    pipe = TrackingPipeline(3, detector, TrackerConfig(coast_s=0.2), width=30, height=20)
+    first = pipe.process(IMAGE, 0.0)
+    assert "not initialised" in first.error and not first.sensed.any()
+    pipe.reset(POSES, 0.0)
+    for bad, why in [(IMAGE.astype(np.float32), "8-bit"), (IMAGE[:, :, :2], "shape"), (IMAGE[:10], "calibration"),
+                     ("frame", "8-bit")]:
+        result = pipe.process(bad, 0.1)
+        assert why in result.error and not result.sensed.any()
+    ok = pipe.process(IMAGE[:, :, 0], 0.1)  # mono8 is fine
+    assert ok.error == "" and ok.sensed.all() and np.allclose(ok.poses, POSES, atol=1e-9)
+    with pytest.raises(ValueError, match="finite"):
+        pipe.reset(np.full((3, 3), np.nan), 0.0)
+
+
+def test_only_tracked_robots_get_sensing_and_lost_ones_are_parked() -> None:
+    detector = StandIn()
+    pipe = TrackingPipeline(3, detector, TrackerConfig(coast_s=0.2))
+    pipe.reset(POSES, 0.0)
+    detector.detections = POSES[[0, 2]]  # robot 1 is not seen
+    coasting = pipe.process(IMAGE, 0.1)
+    assert coasting.state.tolist() == [TRACKED, COASTING, TRACKED]
+    assert coasting.sensed.tolist() == [True, False, True]
+    assert np.allclose(sensing_poses(coasting)[1], POSES[1], atol=1e-6)  # still seen by the others
+    lost = pipe.process(IMAGE, 0.5)
+    assert lost.state.tolist() == [TRACKED, LOST, TRACKED] and np.isnan(lost.poses[1]).all()
+    parked = sensing_poses(lost)
+    assert parked[1, 0] <= PARK_X and np.allclose(parked[[0, 2]], POSES[[0, 2]], atol=1e-6)
+    detector.detections = np.zeros((0, 3))  # a black frame: nothing seen, nobody gets sensing
+    assert not pipe.process(IMAGE, 0.6).sensed.any()
+    assert "earlier" in pipe.process(IMAGE, 0.3).error  # an out-of-order frame is refused
+    pipe.reset(POSES, 1.0)
+    start = pipe.process(IMAGE, 1.0)  # nothing seen in the start frame: no sensing from the start poses
+    assert start.state.tolist() == [COASTING] * 3 and not start.sensed.any()
+
+
+def test_initial_order_rules() -> None:
+    shuffled = POSES[[2, 0, 1]]
+    assert np.array_equal(initial_order(shuffled, None, 3), POSES)  # by x
+    assert np.array_equal(initial_order(shuffled, np.array([1, 2, 0]), 3), POSES[[1, 2, 0]])  # by id
+    no_heading = shuffled.copy()
+    no_heading[:, 2] = np.nan
+    assert np.all(initial_order(no_heading, None, 3)[:, 2] == 0.0)
+    with pytest.raises(ValueError, match="exactly 3"):
+        initial_order(POSES[:2], None, 3)
+    with pytest.raises(ValueError, match="ids 0..2"):
+        initial_order(POSES, np.array([0, 0, 1]), 3)
+    with pytest.raises(ValueError, match="8-bit"):
+        check_frame(None)
+
+
+@pytest.mark.parametrize("mode", ["position", "aruco"])
+def test_rendered_frame_round_trip(mode: str) -> None:
+    robot = load_robot("moorebot")
+    world = with_robot_count("obs1", 5)
+    camera = CameraModel.default(world.arena_side)
+    cal = Calibration.from_camera(camera)
+    truth = start_poses(world, robot, 3)
+    frame = Renderer(world, robot, camera, RenderConfig(marker_mode=mode, seed=1)).render(truth, frame=0)
+    assert frame is not None
+    pipe = TrackingPipeline(5, vision_detector(mode, cal), width=cal.width, height=cal.height)
+    poses = pipe.reset_from_detections(frame, 0.0)  # robots by x (position) or by id (aruco)
+    order = np.lexsort((truth[:, 1], truth[:, 0])) if mode == "position" else np.arange(5)
+    assert np.abs(poses[:, :2] - truth[order, :2]).max() < 0.01
+    result = pipe.process(frame, 1 / 30)
+    assert result.sensed.all() and np.abs(result.poses[:, :2] - truth[order, :2]).max() < 0.01
+    drawn = annotate(frame, cal, result.poses, np.array([TRACKED, COASTING, LOST, TRACKED, TRACKED]))
+    assert drawn.shape == frame.shape and not np.array_equal(drawn, frame)
+    with pytest.raises(ValueError, match="marker_mode"):
+        vision_detector("stripes", cal)
+
+
+def test_statistics_levels() -> None:
+    stats = TrackerStats(camera_timeout=1.0)
+    assert stats.status(0.0)[0] == ERROR  # no frame yet
+    state = np.array([TRACKED, TRACKED])
+    for k in range(31):
+        stats.frame(k / 30, "", state, 2, 0)
+        stats.latency(0.01)
+    level, message, values = stats.status(1.0)
+    assert level == OK and values["fps"] == "30.0" and values["latency_p99_ms"] == "10.0"
+    stats.frame(1.01, "", np.array([TRACKED, LOST]), 1, 1)
+    assert stats.status(1.02)[0] == WARN and stats.status(1.02)[2]["lost_tracks"] == "1"
+    stats.frame(1.05, "image encoding '16UC1' is not supported")
+    level, message, values = stats.status(1.06)
+    assert level == ERROR and "16UC1" in message and values["refused_frames"] == "1"
+    assert "camera stopped" in stats.status(5.0)[1]
+    assert FrameResult(0.0, POSES, state, state == TRACKED, 0, 0).error == ""

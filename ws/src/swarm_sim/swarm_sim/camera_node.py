@@ -1,0 +1,152 @@
+"""The synthetic overhead camera node ``overhead_camera``: renders the simulator's ground truth as a lab camera.
+
+Subscribes to ``/sim/poses`` (geometry_msgs/PoseArray, world frame, reliable) and, at ``rate`` Hz of
+the node's clock (simulated time when ``use_sim_time``), renders the latest poses with
+``flocking_core.vision.render.Renderer`` and publishes ``/camera/image_raw`` (sensor_msgs/Image,
+bgr8) and ``/camera/camera_info`` (sensor_msgs/CameraInfo) with the same stamp (the render time),
+both with sensor QoS. Velocities for the motion blur are the differences of the last two pose
+messages. A dropped frame publishes neither message. With ``calibration_out`` set, the exact floor
+calibration of the camera is written there at start-up, for the tracker.
+"""
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseArray
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image
+
+from flocking_core.checks import ModelError
+from flocking_core.ld.robot import load_robot
+from flocking_core.vision.camera import Calibration, CameraModel, save_calibration
+from flocking_core.vision.render import MARKER_MODES, Occlusion, RenderConfig, Renderer
+from flocking_core.world.layout import load_world
+from flocking_ros.adapter import (
+    QUIET_PUB,
+    QUIET_SUB,
+    RELIABLE,
+    SENSOR,
+    float_range,
+    int_range,
+    poses_from_pose_array,
+    stamp_ns,
+    text,
+)
+from flocking_ros.image_io import camera_info_msg, image_to_msg
+from flocking_ros.spin import spin_nodes
+
+
+def declare_camera_parameters(node: Node) -> dict[str, Any]:
+    """Declare the camera's parameters (descriptions and ranges) on ``node``; return their values (fixed)."""
+    values: dict[str, Any] = {}
+
+    def declare(name: str, default: Any, descriptor: ParameterDescriptor) -> None:
+        values[name] = node.declare_parameter(name, default, descriptor).value
+
+    declare("world", "obs1", text("world name or YAML path (arena, obstacles)", read_only=True))
+    declare("robot_model", "moorebot", text("robot model name or YAML path", read_only=True))
+    declare("rate", 30.0, float_range("frame rate (Hz of the node's clock)", 0.5, 240.0, True))
+    declare("width", 1920, int_range("image width (px)", 16, 8192, True))
+    declare("height", 1080, int_range("image height (px)", 16, 8192, True))
+    declare("mount_height", 4.5, float_range("camera height above the floor (m)", 0.5, 50.0, True))
+    declare("tilt_deg", 3.0, float_range("camera tilt from straight down (deg)", 0.0, 30.0, True))
+    declare("k1", -0.1, float_range("radial distortion k1 (plumb_bob)", -1.0, 1.0, True))
+    declare("marker_mode", "position", text(f"robot markers: {' or '.join(MARKER_MODES)}", True))
+    declare("noise_sigma", 3.0, float_range("sensor noise std (grey levels)", 0.0, 100.0, True))
+    declare("lighting", 0.35, float_range("uneven lighting: gain drop across the image", 0.0, 0.95,
+                                                         True))
+    declare("exposure_s", 0.02, float_range("exposure for motion blur (s); 0 = none", 0.0, 1.0, True))
+    declare("drop_probability", 0.01, float_range("probability of a dropped frame", 0.0, 1.0, True))
+    declare("occlusion", [0.0], text(
+        "occluder [x_min, y_min, x_max, y_max, start_s, end_s] (world m, s of frame time); [0.0] = none", True))
+    declare("seed", 0, int_range("seed of the noise and the dropped frames", 0, 2**31 - 1, True))
+    declare("frame_id", "overhead_camera", text("frame_id of the image and camera_info", True))
+    declare("calibration_out", "", text("write the camera's exact calibration YAML here ('' = no)",
+                                                       True))
+    return values
+
+
+def _occlusion(values: list[float]) -> Occlusion | None:
+    """Return the occluder of the ``occlusion`` parameter; ValueError if it is not 6 numbers or [0.0]."""
+    if list(values) == [0.0]:
+        return None
+    if len(values) != 6:
+        raise ValueError(f"occlusion: expected [x_min, y_min, x_max, y_max, start_s, end_s], got {list(values)}")
+    x0, y0, x1, y1, start, end = (float(v) for v in values)
+    return Occlusion(rect=(x0, y0, x1, y1), start_s=start, end_s=end)
+
+
+class CameraNode(Node):
+    """Render ``/sim/poses`` into ``/camera/image_raw`` + ``/camera/camera_info`` at ``rate`` Hz."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """Declare the parameters, build the camera and renderer, and start the frame timer."""
+        super().__init__("overhead_camera", **kwargs)
+        p = declare_camera_parameters(self)
+        world = load_world(str(p["world"]))
+        self.camera = CameraModel.default(world.arena_side, int(p["width"]), int(p["height"]), float(p["tilt_deg"]),
+                                          float(p["mount_height"]), k1=float(p["k1"]))
+        self.calibration = Calibration.from_camera(self.camera)
+        config = RenderConfig(marker_mode=str(p["marker_mode"]), noise_sigma=float(p["noise_sigma"]),
+                              lighting=float(p["lighting"]), exposure_s=float(p["exposure_s"]),
+                              motion_blur=float(p["exposure_s"]) > 0.0, fps=float(p["rate"]),
+                              drop_probability=float(p["drop_probability"]), occlusion=_occlusion(p["occlusion"]),
+                              seed=int(p["seed"]))
+        self.renderer = Renderer(world, load_robot(str(p["robot_model"])), self.camera, config)
+        if p["calibration_out"]:
+            save_calibration(self.calibration, str(p["calibration_out"]))
+        self.frame_id = str(p["frame_id"])
+        self.frame = 0
+        self.dropped = 0
+        self.poses: np.ndarray | None = None
+        self.velocities: np.ndarray | None = None
+        self._pose_ns = 0
+        self.image_pub = self.create_publisher(Image, "/camera/image_raw", SENSOR, event_callbacks=QUIET_PUB)
+        self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", SENSOR, event_callbacks=QUIET_PUB)
+        self.create_subscription(PoseArray, "/sim/poses", self._on_poses, RELIABLE, event_callbacks=QUIET_SUB)
+        self.create_timer(1.0 / float(p["rate"]), self._on_timer)
+
+    def _on_poses(self, msg: PoseArray) -> None:
+        """Keep the latest ground-truth poses (n, 3) and their finite-difference velocities (n, 3)."""
+        poses = poses_from_pose_array(msg)
+        ns = stamp_ns(msg.header.stamp)
+        if self.poses is not None and self.poses.shape == poses.shape and ns > self._pose_ns:
+            delta = poses - self.poses
+            delta[:, 2] = np.angle(np.exp(1j * delta[:, 2]))
+            self.velocities = delta / ((ns - self._pose_ns) * 1e-9)
+        else:
+            self.velocities = None
+        self.poses, self._pose_ns = poses, ns
+
+    def _on_timer(self) -> None:
+        """Render and publish one frame of the latest poses (nothing before the first poses arrive)."""
+        if self.poses is None:
+            return
+        ns = self.get_clock().now().nanoseconds
+        image = self.renderer.render(self.poses, self.velocities, frame=self.frame)
+        self.frame += 1
+        if image is None:
+            self.dropped += 1
+            return
+        self.image_pub.publish(image_to_msg(image, ns, self.frame_id))
+        self.info_pub.publish(camera_info_msg(self.calibration, ns, self.frame_id))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the camera node until shutdown; exit status 2 on a bad parameter or world."""
+    rclpy.init(args=args)
+    try:
+        node = CameraNode(parameter_overrides=[])
+    except (ModelError, ValueError, OSError) as error:
+        print(f"overhead_camera: error: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    return spin_nodes([node])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
