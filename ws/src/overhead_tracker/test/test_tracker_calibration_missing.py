@@ -22,7 +22,7 @@ def test_missing_calibration_refuses_every_frame(ros_env_factory: Callable[[int]
 
     from overhead_tracker.tracker_node import TrackerNode
 
-    with ros_env_factory(93):
+    with ros_env_factory(96):
         ctx = Context()
         rclpy.init(context=ctx)
         try:

@@ -124,7 +124,7 @@ def _rig(env: ContextManager[None], tmp_path: Path, source: str = "") -> Iterato
 
 @pytest.fixture()
 def harness(ros_env_factory: Callable[[int], ContextManager[None]], tmp_path: Path) -> Iterator[Harness]:
-    with _rig(ros_env_factory(91), tmp_path) as rig:
+    with _rig(ros_env_factory(94), tmp_path) as rig:
         yield rig
 
 
@@ -274,7 +274,7 @@ def test_video_file_source(ros_env_factory: Callable[[int], ContextManager[None]
     for _ in range(45):  # 1.5 s at the node's 30 frames/s
         writer.write(frame)
     writer.release()
-    with _rig(ros_env_factory(92), tmp_path, str(video)) as rig:
+    with _rig(ros_env_factory(95), tmp_path, str(video)) as rig:
         assert rig.spin_until(lambda: all(p.get_subscription_count() > 0 for p in rig.tracker.sensing.odom_pubs))
         rig.tracker.pipeline.reset(truth, rig.tracker.get_clock().now().nanoseconds / 1e9)
         assert rig.spin_until(lambda: all(rig.stamp_of(f"/robot_{k}/odom") > 0 for k in range(ROBOTS)))

@@ -14,7 +14,7 @@ def context(ros_env_factory: Callable[[int], ContextManager[None]]) -> Iterator[
     import rclpy
     from rclpy.context import Context
 
-    with ros_env_factory(86):
+    with ros_env_factory(87):
         ctx = Context()
         rclpy.init(context=ctx)
         yield ctx
