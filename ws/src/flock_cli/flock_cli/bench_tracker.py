@@ -12,8 +12,6 @@ rendering (the camera's job). ``--sweep`` measures the ID-switch rate over speed
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
 import math
 import time
 from dataclasses import dataclass
@@ -96,18 +94,16 @@ def truth_detector(camera: CameraModel, mode: str, noise_px: float, height: floa
 
 def render_detector(world: str, camera: CameraModel, mode: str, fps: float,
                     seed: int) -> tuple[Detector, Callable[[], float]]:
-    """Render each frame with T1's Renderer and detect it; also return a function giving the render time (s)."""
+    """Render each frame and detect it (the tracker node's detector); also return the render time so far (s)."""
     from flocking_core.ld.robot import load_robot
     from flocking_core.vision.camera import Calibration
-    from flocking_core.vision.detect import detect_aruco, detect_position, to_world
+    from flocking_core.vision.detect import make_detector
+    from flocking_core.vision.render import RenderConfig, Renderer
     from flocking_core.world.layout import load_world
 
-    render = importlib.import_module("flocking_core.vision.render")  # T1's renderer
-
-    config = render.RenderConfig(marker_mode=mode, fps=fps, seed=seed)
-    renderer = render.Renderer(load_world(world), load_robot("moorebot"), camera, config)
-    calibration = Calibration.from_camera(camera)
-    height = float(config.marker_height)
+    config = RenderConfig(marker_mode=mode, fps=fps, seed=seed)
+    renderer = Renderer(load_world(world), load_robot("moorebot"), camera, config)
+    detect_frame = make_detector(mode, Calibration.from_camera(camera), float(config.marker_height))
     spent = [0.0]
 
     def detect(poses: np.ndarray, velocities: np.ndarray, frame: int) -> tuple[np.ndarray, np.ndarray | None] | None:
@@ -116,9 +112,7 @@ def render_detector(world: str, camera: CameraModel, mode: str, fps: float,
         spent[0] += time.perf_counter() - start
         if image is None:
             return None
-        found = detect_aruco(image) if mode == "aruco" else detect_position(image)
-        world_poses, ids = to_world(found, calibration, height)
-        return world_poses, ids if mode == "aruco" else None
+        return detect_frame(image)
 
     return detect, lambda: spent[0]
 
@@ -155,8 +149,6 @@ def bench_mode(args: argparse.Namespace, trials: list[tuple[np.ndarray, np.ndarr
 
     camera = CameraModel.default()
     source = args.detections
-    if source == "auto":
-        source = "render" if importlib.util.find_spec("flocking_core.vision.render") else "truth"
     render_s: Callable[[], float] = lambda: 0.0  # noqa: E731
     if source == "render":
         detector, render_s = render_detector(args.world, camera, mode, fps, args.seed)
@@ -254,9 +246,8 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fps", type=float, default=30.0, help="camera frame rate")
     parser.add_argument("--speed", type=float, default=1.0, help="replay speed factor of the trajectories")
     parser.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES), help="marker modes")
-    parser.add_argument("--detections", choices=("auto", "render", "truth"), default="auto",
-                        help="render+detect frames, or project ground truth with pixel noise (auto: render if "
-                             "the renderer exists)")
+    parser.add_argument("--detections", choices=("render", "truth"), default="render",
+                        help="render and detect frames, or project ground truth with pixel noise")
     parser.add_argument("--noise-px", type=float, default=0.5, help="pixel noise of --detections truth")
     parser.add_argument("--marker-height", type=float, default=0.0, help="marker plane height (m), truth mode")
     parser.add_argument("--gate", type=float, default=0.15, help="tracker gate (m)")

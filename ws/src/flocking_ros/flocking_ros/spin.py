@@ -1,7 +1,8 @@
 """Run ROS 2 nodes until Ctrl-C or shutdown, then clean up: the tail of every node process."""
 from __future__ import annotations
 
-from typing import Sequence
+import sys
+from typing import Callable, Sequence
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -35,3 +36,19 @@ def spin_nodes(nodes: Sequence[Node], executor: Executor | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def run_node(program: str, make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Run one node process: ``rclpy.init``, ``make_node()``, spin until shutdown; returns the exit status.
+
+    A ValueError or OSError while making the node (a bad parameter, world, model or calibration file)
+    is printed as one line ``<program>: error: ...`` and gives exit status 2.
+    """
+    rclpy.init(args=args)
+    try:
+        node = make_node()
+    except (ValueError, OSError) as error:
+        print(f"{program}: error: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    return spin_nodes([node])

@@ -1,7 +1,8 @@
 """The tracker's ROS-free pipeline: frame -> detections (world) -> tracks -> the inputs of every robot's sensing.
 
-World frame REP-103 (m, rad). A ``Detector`` turns an image into world detections (m, 3) = (x, y,
-heading NaN if unknown) and marker ids (or None in position mode). The pipeline owns one
+World frame REP-103 (m, rad). A ``WorldDetector`` (``flocking_core.vision.detect.make_detector``)
+turns an image into world detections (m, 3) = (x, y, heading NaN if unknown) and marker ids (or None
+in position mode). The pipeline owns one
 ``PositionTracker`` of ``robots`` tracks, created by ``reset`` from the trial's start poses.
 
 Sensing rule (no sensing from a guess): only a robot whose track is TRACKED and took a detection in
@@ -19,15 +20,12 @@ lines robots 0..n-1 up along +x before a trial.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
-from flocking_core.vision.camera import Calibration
-from flocking_core.vision.detect import PositionConfig, detect_aruco, detect_position, to_world
+from flocking_core.vision.detect import WorldDetector, check_image
 from flocking_core.vision.track import COASTING, LOST, TRACKED, PositionTracker, TrackerConfig
 
-Detector = Callable[[np.ndarray], tuple[np.ndarray, "np.ndarray | None"]]
 PARK_X = -1.0e6  # m: where a LOST robot is put for the others' sensing (outside every sensor's reach)
 PARK_STEP = 100.0  # m: spacing of parked robots, so that they never sense each other either
 
@@ -50,15 +48,12 @@ class FrameResult:
 
 
 def check_frame(image: object, width: int = 0, height: int = 0) -> np.ndarray:
-    """Return ``image`` as an 8-bit (H, W) or (H, W, 3) array; ValueError on anything else or on a size mismatch.
+    """Return ``image`` if it is an 8-bit frame (``detect.check_image``) of the calibration's size.
 
-    ``width`` and ``height`` (pixels, 0 = any) are the calibration's image size.
+    ``width`` and ``height`` (pixels, 0 = any) are the calibration's image size; FrameError (a
+    ValueError) otherwise.
     """
-    if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
-        raise ValueError(f"frame must be an 8-bit numpy image, got {type(image).__name__} "
-                         f"{getattr(image, 'dtype', '')}")
-    if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3) or image.size == 0:
-        raise ValueError(f"frame must be (H, W) mono8 or (H, W, 3) bgr8, got shape {image.shape}")
+    image = check_image(image)
     if (width and image.shape[1] != width) or (height and image.shape[0] != height):
         raise ValueError(f"frame is {image.shape[1]}x{image.shape[0]}, the calibration is {width}x{height}")
     return image
@@ -94,7 +89,7 @@ def initial_order(detections: np.ndarray, ids: np.ndarray | None, robots: int) -
 class TrackingPipeline:
     """Frame -> detections -> tracks for ``robots`` robots (see the module doc); ROS-free."""
 
-    def __init__(self, robots: int, detector: Detector, config: TrackerConfig | None = None,
+    def __init__(self, robots: int, detector: WorldDetector, config: TrackerConfig | None = None,
                  width: int = 0, height: int = 0) -> None:
         self.robots = robots
         self.detector = detector
@@ -143,20 +138,3 @@ class TrackingPipeline:
         n = self.robots
         state = np.full(n, LOST if self.tracker is None else COASTING, dtype=np.int64)
         return FrameResult(t, np.full((n, 3), np.nan), state, np.zeros(n, dtype=bool), 0, 0, error)
-
-
-def vision_detector(marker_mode: str, calibration: Calibration, marker_height: float = 0.0,
-                    dictionary: str = "DICT_4X4_50", config: PositionConfig | None = None) -> Detector:
-    """Return the ``flocking_core.vision.detect`` detector of ``marker_mode`` ("position" or "aruco").
-
-    ``marker_height`` (m) is the markers' height above the floor; ids are None in position mode.
-    """
-    if marker_mode == "position":
-        def detect_discs(image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-            return to_world(detect_position(image, config), calibration, marker_height)[0], None
-        return detect_discs
-    if marker_mode == "aruco":
-        def detect_tags(image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-            return to_world(detect_aruco(image, dictionary), calibration, marker_height)
-        return detect_tags
-    raise ValueError(f"marker_mode must be 'position' or 'aruco', got '{marker_mode}'")

@@ -32,7 +32,6 @@ from typing import Any
 
 import cv2
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray
 from rclpy.node import Node
@@ -43,6 +42,7 @@ from std_srvs.srv import Trigger
 from flocking_core.checks import ModelError
 from flocking_core.ld.robot import load_robot
 from flocking_core.vision.camera import Calibration, load_calibration
+from flocking_core.vision.detect import make_detector
 from flocking_core.vision.render import MARKER_MODES
 from flocking_core.world.layout import with_robot_count
 from flocking_core.world.sensing import IrCaster
@@ -58,12 +58,12 @@ from flocking_ros.adapter import (
 )
 from flocking_ros.image_io import image_from_msg, image_to_msg
 from flocking_ros.sensing_io import SensingPublisher
-from flocking_ros.spin import spin_nodes
+from flocking_ros.spin import run_node
 
 from .annotate import annotate
 from .diagnostics import TrackerStats
 from .parameters import declare_parameters, tracker_config
-from .pipeline import FrameResult, TrackingPipeline, sensing_poses, vision_detector
+from .pipeline import FrameResult, TrackingPipeline, sensing_poses
 
 
 class TrackerNode(Node):
@@ -81,7 +81,7 @@ class TrackerNode(Node):
             raise ValueError(f"marker_mode must be one of {', '.join(MARKER_MODES)}, got '{mode}'")
         self.calibration = self._load_calibration(str(value("calibration").value))
         cal = self.calibration
-        detector = vision_detector(mode, cal, float(value("marker_height").value),
+        detector = make_detector(mode, cal, float(value("marker_height").value),
                                    str(value("aruco_dictionary").value)) if cal else _no_calibration
         self.pipeline = TrackingPipeline(self.n, detector, tracker_config(self), cal.width if cal else 0,
                                          cal.height if cal else 0)
@@ -243,14 +243,7 @@ def _no_calibration(image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
 
 def main(args: list[str] | None = None) -> int:
     """Run the tracker node until shutdown; exit status 2 on a bad parameter, world or robot model."""
-    rclpy.init(args=args)
-    try:
-        node = TrackerNode()
-    except (ModelError, ValueError, OSError) as error:
-        print(f"overhead_tracker: error: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    return spin_nodes([node])
+    return run_node("overhead_tracker", lambda: TrackerNode(), args)
 
 
 if __name__ == "__main__":

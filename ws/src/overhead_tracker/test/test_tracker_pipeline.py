@@ -6,6 +6,7 @@ import pytest
 
 from flocking_core.ld.robot import load_robot
 from flocking_core.vision.camera import Calibration, CameraModel
+from flocking_core.vision.detect import make_detector
 from flocking_core.vision.render import RenderConfig, Renderer
 from flocking_core.vision.track import COASTING, LOST, TRACKED, TrackerConfig
 from flocking_core.world.geometry import start_poses
@@ -19,7 +20,6 @@ from overhead_tracker.pipeline import (
     check_frame,
     initial_order,
     sensing_poses,
-    vision_detector,
 )
 
 POSES = np.array([[1.0, 1.0, 0.0], [2.0, 1.5, 1.0], [3.0, 0.5, -2.0]])
@@ -97,7 +97,7 @@ def test_rendered_frame_round_trip(mode: str) -> None:
     truth = start_poses(world, robot, 3)
     frame = Renderer(world, robot, camera, RenderConfig(marker_mode=mode, seed=1)).render(truth, frame=0)
     assert frame is not None
-    pipe = TrackingPipeline(5, vision_detector(mode, cal), width=cal.width, height=cal.height)
+    pipe = TrackingPipeline(5, make_detector(mode, cal), width=cal.width, height=cal.height)
     poses = pipe.reset_from_detections(frame, 0.0)  # robots by x (position) or by id (aruco)
     order = np.lexsort((truth[:, 1], truth[:, 0])) if mode == "position" else np.arange(5)
     assert np.abs(poses[:, :2] - truth[order, :2]).max() < 0.01
@@ -106,7 +106,7 @@ def test_rendered_frame_round_trip(mode: str) -> None:
     drawn = annotate(frame, cal, result.poses, np.array([TRACKED, COASTING, LOST, TRACKED, TRACKED]))
     assert drawn.shape == frame.shape and not np.array_equal(drawn, frame)
     with pytest.raises(ValueError, match="marker_mode"):
-        vision_detector("stripes", cal)
+        make_detector("stripes", cal)
 
 
 def test_statistics_levels() -> None:

@@ -14,13 +14,11 @@ import sys
 from typing import Any
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseArray
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 
-from flocking_core.checks import ModelError
 from flocking_core.ld.robot import load_robot
 from flocking_core.vision.camera import Calibration, CameraModel, save_calibration
 from flocking_core.vision.render import MARKER_MODES, Occlusion, RenderConfig, Renderer
@@ -37,7 +35,7 @@ from flocking_ros.adapter import (
     text,
 )
 from flocking_ros.image_io import camera_info_msg, image_to_msg
-from flocking_ros.spin import spin_nodes
+from flocking_ros.spin import run_node
 
 
 def declare_camera_parameters(node: Node) -> dict[str, Any]:
@@ -138,14 +136,7 @@ class CameraNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the camera node until shutdown; exit status 2 on a bad parameter or world."""
-    rclpy.init(args=args)
-    try:
-        node = CameraNode(parameter_overrides=[])
-    except (ModelError, ValueError, OSError) as error:
-        print(f"overhead_camera: error: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    return spin_nodes([node])
+    return run_node("overhead_camera", lambda: CameraNode(parameter_overrides=[]), args)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,6 @@ import time
 from typing import Any
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -47,7 +46,7 @@ from flocking_ros.adapter import (
     to_stamp,
 )
 from flocking_ros.sensing_io import SensingPublisher
-from flocking_ros.spin import spin_nodes
+from flocking_ros.spin import run_node
 
 from .clocking import CLOCKINGS, MODES
 from .parameters import check_parameter_changes, declare_parameters
@@ -259,14 +258,7 @@ class SimNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the simulator node until shutdown; exit status 2 on a bad parameter or world."""
-    rclpy.init(args=args)
-    try:
-        node = SimNode(parameter_overrides=[])
-    except (WorldError, ValueError, OSError) as error:
-        print(f"swarm_sim: error: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    return spin_nodes([node])
+    return run_node("swarm_sim", lambda: SimNode(parameter_overrides=[]), args)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -34,7 +33,7 @@ from flocking_core.world.layout import World, load_world
 from flocking_interfaces.action import RunTrial
 from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
 from flocking_ros.adapter import QUIET_PUB, RELIABLE, float_range, int_range, poses_from_pose_array, stamp_ns, text
-from flocking_ros.spin import spin_nodes
+from flocking_ros.spin import run_node
 
 from .cycle import CycleDriver
 from .errors import TrialError
@@ -207,9 +206,8 @@ class TrialManager(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the trial manager node until Ctrl-C."""
-    rclpy.init(args=args)
-    return spin_nodes([TrialManager()])
+    """Run the trial manager node until Ctrl-C; exit status 2 on a bad parameter or world."""
+    return run_node("trial_manager", TrialManager, args)
 
 
 if __name__ == "__main__":

@@ -14,15 +14,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import cv2
 import numpy as np
 
 from flocking_core.vision.camera import Calibration
 
-__all__ = ["FrameError", "Detection", "PositionConfig", "to_gray", "detect_position", "aruco_corners",
-           "detect_aruco", "to_world", "plane_calibration"]
-
+WorldDetector = Callable[[np.ndarray], "tuple[np.ndarray, np.ndarray | None]"]  # image -> (poses (m, 3), ids)
 
 class FrameError(ValueError):
     """An image that is not an 8-bit BGR or grey frame."""
@@ -67,20 +66,26 @@ class PositionConfig:
                              f"{self.min_dot_px}, {self.min_body_px}, {self.max_body_px}")
 
 
-def to_gray(image: object) -> np.ndarray:
-    """Return ``image`` as a grey uint8 (H, W) array; FrameError naming what is wrong otherwise."""
+def check_image(image: object) -> np.ndarray:
+    """Return ``image`` if it is a uint8 (H, W), (H, W, 1), (H, W, 3) BGR or (H, W, 4) BGRA frame, else FrameError."""
     if not isinstance(image, np.ndarray):
-        raise FrameError(f"frame must be a numpy array, got {type(image).__name__}")
+        raise FrameError(f"frame must be an 8-bit numpy array, got {type(image).__name__}")
     if image.dtype != np.uint8:
         raise FrameError(f"frame must be 8-bit (uint8), got dtype {image.dtype}")
+    if image.ndim != 2 and not (image.ndim == 3 and image.shape[2] in (1, 3, 4)):
+        raise FrameError(f"frame must be (H, W) grey or (H, W, 3) BGR, got shape {image.shape}")
+    return image
+
+
+def to_gray(image: object) -> np.ndarray:
+    """Return ``image`` as a grey uint8 (H, W) array; FrameError naming what is wrong otherwise."""
+    image = check_image(image)
     if image.ndim == 3 and image.shape[2] == 1:
         image = image[:, :, 0]
     if image.ndim == 2:
         gray = image
-    elif image.ndim == 3 and image.shape[2] in (3, 4):
-        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY if image.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
     else:
-        raise FrameError(f"frame must be (H, W) grey or (H, W, 3) BGR, got shape {image.shape}")
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY if image.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
     if gray.shape[0] < 8 or gray.shape[1] < 8:
         raise FrameError(f"frame is too small: {gray.shape[1]}x{gray.shape[0]} px")
     return np.ascontiguousarray(gray)
@@ -273,3 +278,21 @@ def to_world(detections: list[Detection], calibration: Calibration, height: floa
     world_heading[~np.isfinite(heading)] = np.nan
     ids = np.array([d.marker_id for d in detections], dtype=int)
     return np.column_stack([centre, world_heading]), ids
+
+
+def make_detector(marker_mode: str, calibration: Calibration, marker_height: float = 0.0,
+                  dictionary: str = "DICT_4X4_50", config: PositionConfig | None = None) -> WorldDetector:
+    """Return the detector of ``marker_mode`` ("position" or "aruco"): image -> (world poses (m, 3), ids).
+
+    Poses are x, y (m) and heading (rad, NaN if unknown) through ``calibration`` at the markers' height
+    ``marker_height`` (m); ids are None in position mode. The tracker node and the bench use it.
+    """
+    if marker_mode == "position":
+        def detect_discs(image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+            return to_world(detect_position(image, config), calibration, marker_height)[0], None
+        return detect_discs
+    if marker_mode == "aruco":
+        def detect_tags(image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+            return to_world(detect_aruco(image, dictionary), calibration, marker_height)
+        return detect_tags
+    raise ValueError(f"marker_mode must be 'position' or 'aruco', got '{marker_mode}'")
