@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SimCycle.msg"
   "msg/CycleGo.msg"
   "msg/Odometry2D.msg"
+  "msg/RobotStatus.msg"
   "srv/Reposition.srv"
   "srv/InjectFailure.srv"
   "srv/SetFailureRate.srv"

@@ -11,13 +11,14 @@ import argparse
 import sys
 from typing import Sequence
 
-from flock_cli import bench, calibrate_cli, graph_cli, optimize_cli, protocol_cli, trial_cli
+from flock_cli import bench, calibrate_cli, graph_cli, lab_cli, optimize_cli, protocol_cli, robot_cli, trial_cli
 from flock_cli.options import FORMATTER
+from flock_cli.signals import Terminated, install_termination_handlers
 from flocking_core.ld.params import ParameterError
 from flocking_core.world.layout import WorldError
 
 USER_ERRORS: tuple[type[BaseException], ...] = (ParameterError, WorldError, ValueError, OSError)
-COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, protocol_cli, calibrate_cli)  # the order ``flock --help`` lists
+COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, robot_cli, protocol_cli, calibrate_cli)  # the order ``flock --help`` lists
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,8 +37,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``flock`` with ``argv`` (default: the process's); returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    install_termination_handlers()
     try:
         status = args.func(args)
+    except Terminated as stop:
+        print(f"flock: stopped by {stop}", file=sys.stderr)
+        return 128 + stop.signum
     except KeyboardInterrupt:
         print("flock: interrupted", file=sys.stderr)
         return 130

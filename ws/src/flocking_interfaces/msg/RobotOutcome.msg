@@ -12,3 +12,7 @@ bool reached_goal
 float64 goal_time
 # Distance travelled over the whole trial (m).
 float64 path_length
+# Wheel commands the simulator clipped to the robot model's limits during the trial (count).
+uint32 clamped_commands
+# Wheel commands the simulator ignored because a speed was NaN or infinite (count).
+uint32 rejected_commands

@@ -11,3 +11,11 @@ float64[] y
 float64[] heading
 # Robots the watchdog stopped during this cycle (their commands did not arrive in time).
 uint32[] stopped
+# Wheel speeds (m/s) the simulator applied during this cycle, one per robot: the robot's last
+# command after the actuator limits, zero for failed, stopped or silent robots.
+float64[] left
+float64[] right
+# Per robot, since the trial started: commands clipped to the robot model's wheel limits, and
+# commands ignored because a speed was NaN or infinite (flocking_core.ld.actuation.limit_wheels).
+uint32[] clamped_commands
+uint32[] rejected_commands

@@ -21,6 +21,7 @@ from flocking_core.checks import (
     require,
     resolve_data_file,
 )
+from flocking_core.ld.actuation import BASES
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,7 @@ class RobotModel:
     ir_trigger: float = 0.25
     avoid_speed: float = 0.15
     avoid_hold_spin: bool = True  # keep a spin's direction until the front is clear (flocking_core.ld.law)
+    base: str = "wheels"  # how the base takes commands: wheels (WheelSpeeds) or twist (Twist on cmd_vel)
 
     def ir_angle_array(self) -> np.ndarray:
         """IR mounting angles (rad, robot frame, counter-clockwise from ahead) as an array."""
@@ -68,7 +70,15 @@ def robot_from_dict(data: Any, source: str = "<robot>") -> RobotModel:
                           ir_min, ir_max),
         avoid_speed=number(require(data, "avoid_speed", source), f"{source}: avoid_speed", 0.0, 5.0),
         avoid_hold_spin=flag(data.get("avoid_hold_spin", True), f"{source}: avoid_hold_spin"),
+        base=_base(data.get("base", "wheels"), f"{source}: base"),
     )
+
+
+def _base(value: Any, where: str) -> str:
+    """Validate a robot model's ``base`` (one of ``actuation.BASES``)."""
+    if value not in BASES:
+        raise ModelError(f"{where}: expected one of {', '.join(BASES)}, got {value!r}")
+    return str(value)
 
 
 def load_robot(name_or_path: str | RobotModel = "moorebot") -> RobotModel:

@@ -14,3 +14,6 @@ avoid_speed: 0.15
 # true (default): an avoidance spin keeps its direction until the front is clear. false is the
 # first avoidance law, which dithers in place when squarely facing a wall (docs/FIDELITY.md).
 avoid_hold_spin: true
+# How the base takes commands: wheels (flocking_interfaces/WheelSpeeds on cmd_wheels) or twist
+# (geometry_msgs/Twist on cmd_vel, zero lateral speed), see flocking_core.ld.actuation.
+base: wheels

@@ -1,0 +1,8 @@
+"""``flock robot``: (being written for issue 10)."""
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``robot`` sub-command (not yet)."""

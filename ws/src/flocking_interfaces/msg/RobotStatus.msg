@@ -1,0 +1,19 @@
+# Health of one robot's LD node, /robot_<k>/status: published every second and whenever `state` changes.
+std_msgs/Header header
+
+uint32 robot_id
+# running: acting on fresh sensing; stale: sensing older than max_sensing_age, base stopped;
+# failed: told to fail, base stopped until the next trial; stopped: shutting down, base stopped.
+string state
+# Age (s, steady clock) of the freshest sensing cycle when this was published; -1 if none yet.
+float64 sensing_age
+# This trial (from the sensing cycle numbered 0): sensing cycles received and acted on, and the
+# cycles missed (gaps in the cycle numbers of range_bearing).
+uint32 cycles_received
+uint32 cycles_missed
+# Since the node started: commands sent to the base, commands clipped to the robot model's wheel
+# limits, inputs refused (non-finite values, wrong lengths), and stops for stale sensing.
+uint32 commands_sent
+uint32 commands_clamped
+uint32 inputs_refused
+uint32 stale_stops
