@@ -6,7 +6,8 @@
 #   3. pip installs requirements.txt (skipped while requirements.txt is unchanged);
 #   4. rewrites the wheel build machine's /opt/python/cpXY-cpXY paths in <venv>/share/*/cmake/;
 #   5. colcon builds ws/ into ws/install/ (skipped while nothing under ws/src changed);
-#   6. writes .venv/bin/flock, a shim that sources scripts/env.sh and runs the flock CLI.
+#   6. writes .venv/bin/flock, a shim that sources scripts/env.sh and runs the flock CLI;
+#   and, before all that, installs iproute2 and iptables (the emulated LAN's tools) when missing, as root.
 # A run with everything up to date takes about a second.
 #
 # Usage: bash scripts/setup.sh [--quiet] [--force]
@@ -52,6 +53,27 @@ for f in /usr/bin/flock /bin/flock; do
         break
     fi
 done
+
+# --------------------------------------------------------------------------------------------
+# Network tools for the emulated radio LAN (flock_cli.lan, `flock bench lan`, tests/test_lan.py):
+# ip (iproute2) and iptables, installed with apt-get when missing and running as root; without
+# root the LAN cannot be built anyway (its tests skip), so nothing is asked for. Two `command -v`
+# checks when present: the fast path stays fast.
+net_tools_missing() {
+    local debs=()
+    { command -v ip || [ -x /usr/sbin/ip ] || [ -x /sbin/ip ]; } >/dev/null 2>&1 || debs+=(iproute2)
+    { command -v iptables || [ -x /usr/sbin/iptables ] || [ -x /sbin/iptables ]; } >/dev/null 2>&1 \
+        || debs+=(iptables)
+    echo "${debs[@]}"
+}
+if [ -n "$(net_tools_missing)" ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    read -r -a net_debs <<<"$(net_tools_missing)"
+    log "installing Debian packages for the emulated LAN: ${net_debs[*]}"
+    export DEBIAN_FRONTEND=noninteractive
+    { apt-get install -y -qq --no-install-recommends "${net_debs[@]}" >&2 \
+        || { apt-get update -qq >&2 && apt-get install -y -qq --no-install-recommends "${net_debs[@]}" >&2; }; } \
+        || log "warning: apt-get install ${net_debs[*]} failed; flock bench lan and tests/test_lan.py need them"
+fi
 
 # --------------------------------------------------------------------------------------------
 # Fast path: everything already up to date?

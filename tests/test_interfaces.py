@@ -77,7 +77,16 @@ def test_message_fields():
         k: "double" for k in ("v", "n", "c", "m", "k0", "k1", "k2", "p")}
     assert _fields(msg.RobotOutcome) == {
         "robot_id": "uint32", "failed": "boolean", "failure_time": "double",
-        "reached_goal": "boolean", "goal_time": "double", "path_length": "double"}
+        "reached_goal": "boolean", "goal_time": "double", "path_length": "double",
+        "clamped_commands": "uint32", "rejected_commands": "uint32"}
+    assert _fields(msg.SimCycle) == {
+        "header": "std_msgs/Header", "cycle": "uint32", "x": "sequence<double>", "y": "sequence<double>",
+        "heading": "sequence<double>", "stopped": "sequence<uint32>", "left": "sequence<double>",
+        "right": "sequence<double>", "clamped_commands": "sequence<uint32>", "rejected_commands": "sequence<uint32>"}
+    assert _fields(msg.RobotStatus) == {
+        "header": "std_msgs/Header", "robot_id": "uint32", "state": "string", "sensing_age": "double",
+        "cycles_received": "uint32", "cycles_missed": "uint32", "commands_sent": "uint32",
+        "commands_clamped": "uint32", "inputs_refused": "uint32", "stale_stops": "uint32"}
     assert _fields(msg.FailureEvent) == {
         "header": "std_msgs/Header", "robot_id": "uint32", "cause": "string"}
     assert _fields(msg.TrialStatus) == {

@@ -11,6 +11,8 @@ import time
 from typing import Any, Callable
 
 from flock_cli.bench_tracker import add_tracker_arguments, bench_tracker
+from flock_cli.lan.bench_lan import add_arguments as add_lan_arguments
+from flock_cli.lan.bench_lan import bench_lan
 from flock_cli.options import FORMATTER, add_graph_options, check_world, graph_config
 from flocking_core.ld.params import LDParams
 from flocking_core.trial.task import F_DEFAULT_THETA
@@ -144,7 +146,7 @@ def _target(sub: argparse._SubParsersAction, name: str, run: Callable[[argparse.
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add the ``bench`` sub-command and its targets ``engine``, ``optimize``, ``ros`` and ``tracker``."""
+    """Add the ``bench`` sub-command and its targets ``engine``, ``optimize``, ``ros``, ``tracker``, ``lan``."""
     bench = sub.add_parser("bench", help="measure speed and memory; the last line printed is JSON")
     targets = bench.add_subparsers(dest="bench", metavar="TARGET")
     targets.required = True
@@ -167,3 +169,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     tracker = _target(targets, "tracker", bench_tracker,
                       "overhead camera tracker against ground truth: RMSE, ID switches, MOTA, IDF1, frames/s")
     add_tracker_arguments(tracker)
+    lan = _target(targets, "lan", bench_lan, "lab over an emulated lossy radio LAN (network namespaces; root)")
+    add_lan_arguments(lan)

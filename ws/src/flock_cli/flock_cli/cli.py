@@ -16,9 +16,11 @@ from flock_cli.options import FORMATTER
 from flock_cli.signals import Terminated, install_termination_handlers
 from flocking_core.ld.params import ParameterError
 from flocking_core.world.layout import WorldError
+from flocking_ros.security import security_refusal
 
 USER_ERRORS: tuple[type[BaseException], ...] = (ParameterError, WorldError, ValueError, OSError)
-COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, robot_cli, protocol_cli, calibrate_cli)  # the order ``flock --help`` lists
+# the order ``flock --help`` lists
+COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, robot_cli, protocol_cli, calibrate_cli)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,6 +39,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``flock`` with ``argv`` (default: the process's); returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    refusal = security_refusal()
+    if refusal is not None:
+        print(f"flock {args.command}: error: {refusal}", file=sys.stderr)
+        return 2
     install_termination_handlers()
     try:
         status = args.func(args)

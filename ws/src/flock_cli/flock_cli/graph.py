@@ -1,4 +1,4 @@
-"""Bring the simulated ROS 2 graph up as three processes (and down again).
+"""Bring the simulated ROS 2 graph up as three supervised processes (and down again).
 
 Process layout (Fast DDS makes one participant per process and strains past ~70 of them, so robots
 share a process):
@@ -6,19 +6,23 @@ share a process):
   2. ``trial_manager``  the trial manager node (task rules, scoring, recording), SingleThreadedExecutor;
   3. ``ld_node``        every robot's LD node (``/robot_<k>/ld_node``) in one executor (robots listed in
                         ``solo_robots`` get a process each).
-Each process is started as ``python -m <module>`` with the same environment (so ``ROS_DOMAIN_ID`` and
-``ROS_AUTOMATIC_DISCOVERY_RANGE`` of the caller apply) and every node gets ``use_sim_time:=true``.
+Each process is started as ``python -m <module>`` with the caller's environment (so ``ROS_DOMAIN_ID`` and
+``ROS_AUTOMATIC_DISCOVERY_RANGE`` apply) plus ``GraphConfig.env`` (discovery settings), and every node gets
+``use_sim_time:=true``. ``flock lab`` adds a Fast DDS discovery server (process ``discovery_server``) and
+leaves the LD nodes out (``include_ld``): they run on the robots. Processes that exit are restarted
+(``flock_cli.supervisor``).
 """
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
+
+from flock_cli.discovery import SERVER_RESTART_DELAY_S
+from flock_cli.supervisor import RestartPolicy, Supervisor
 
 
 @dataclass
@@ -38,6 +42,10 @@ class GraphConfig:
     solo_robots: tuple[int, ...] = ()  # robots whose LD node runs in a process of its own (e.g. to kill it)
     compose: bool = False  # simulator and trial manager in one process (one executor)
     log_dir: str = ""  # where each process's stdout/stderr go ('' = inherit)
+    env: dict[str, str] = field(default_factory=dict)  # more environment of every node process (discovery)
+    ld_env: dict[str, str] | None = None  # the LD processes' instead of ``env`` (None = ``env``)
+    include_ld: bool = True  # False: no LD nodes (they run on the robots, ``flock lab``)
+    discovery_server: str = ""  # "LISTEN:PORT": run a Fast DDS discovery server as process "discovery_server"
 
 
 def _ros_args(params: dict[str, Any]) -> list[str]:
@@ -62,13 +70,20 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
     sim = dict(common, world=config.world, robots=robots, backend=config.backend, mode=config.mode, dt=config.dt,
                watchdog_timeout=config.watchdog_timeout, **config.extra_sim)
     manager = dict(common, world=config.world, robots=robots, dt=config.dt, record_dir=config.record_dir)
+    commands: dict[str, list[str]] = {}
+    if config.discovery_server:
+        from flock_cli.discovery import parse_endpoint, server_command
+
+        commands["discovery_server"] = server_command(*parse_endpoint(config.discovery_server))
     if config.compose:
-        commands = {"sim_manager": [python, "-m", "flock_cli.graph", *_ros_args(dict(sim, **manager))]}
+        commands["sim_manager"] = [python, "-m", "flock_cli.graph", *_ros_args(dict(sim, **manager))]
     else:
-        commands = {
+        commands.update({
             "swarm_sim": [python, "-m", "swarm_sim.sim_node", *_ros_args(sim)],
             "trial_manager": [python, "-m", "trial_manager.manager_node", *_ros_args(manager)],
-        }
+        })
+    if not config.include_ld:
+        return commands
     shared = [k for k in range(robots) if k not in config.solo_robots]
     hosts = max(1, min(config.ld_processes, len(shared)))
     for h in range(hosts if shared else 0):
@@ -81,55 +96,57 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
 
 
 class Graph:
-    """The running processes of one graph; a context manager (``with Graph(config) as graph:``)."""
+    """The running, supervised processes of one graph; a context manager (``with Graph(config) as graph:``).
 
-    def __init__(self, config: GraphConfig) -> None:
+    A process that exits on its own is restarted with back-off (``flock_cli.supervisor``); ``kill`` kills one
+    (restarted too unless told otherwise); ``stop`` ends them all. Start it from the thread that lives as
+    long as the graph (the main thread): children get SIGTERM when the thread that started them ends.
+    """
+
+    def __init__(self, config: GraphConfig, policy: RestartPolicy | None = None) -> None:
         self.config = config
-        self.processes: dict[str, subprocess.Popen] = {}
-        self._logs: list[IO[str]] = []
+        self.supervisor = Supervisor(policy)
+
+    @property
+    def processes(self) -> dict[str, subprocess.Popen]:
+        """The current process of each name (a restart replaces it)."""
+        return {name: child.proc for name, child in self.supervisor.children.items() if child.proc is not None}
 
     def start(self) -> Graph:
         """Start every process (stdout and stderr to ``config.log_dir``/<name>.log if set); return self."""
+        base = dict(os.environ)
+        nodes_env = dict(base, **self.config.env)
+        ld_env = nodes_env if self.config.ld_env is None else dict(base, **self.config.ld_env)
         for name, command in graph_commands(self.config).items():
-            out = None
-            if self.config.log_dir:
-                Path(self.config.log_dir).mkdir(parents=True, exist_ok=True)
-                out = open(Path(self.config.log_dir) / f"{name}.log", "w", encoding="utf-8")
-                self._logs.append(out)
-            self.processes[name] = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=out,
-                                                    stderr=subprocess.STDOUT if out else None,
-                                                    start_new_session=True)
+            env = ld_env if name.startswith("ld_node") else nodes_env
+            env = server_env(base) if name == "discovery_server" else env
+            log = str(Path(self.config.log_dir) / f"{name}.log") if self.config.log_dir else ""
+            self.supervisor.add(name, command, env, log, SERVER_RESTART_DELAY_S if name == "discovery_server" else 0.0)
         return self
 
     def failed(self) -> list[str]:
-        """Names of the processes that have exited."""
-        return [name for name, proc in self.processes.items() if proc.poll() is not None]
+        """Names of the processes not running now (awaiting a restart, given up, or killed for good)."""
+        return self.supervisor.failed()
 
-    def kill(self, name: str) -> None:
-        """Kill one process at once (SIGKILL), e.g. the LD nodes' host to test the watchdog."""
-        proc = self.processes[name]
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
+    def given_up(self) -> list[str]:
+        """Names of the processes that kept failing at start-up and are no longer restarted."""
+        return self.supervisor.given_up()
+
+    def restarts(self, name: str) -> int:
+        """How many times the process ``name`` was restarted."""
+        return self.supervisor.children[name].restarts
+
+    def kill(self, name: str, restart: bool = True) -> None:
+        """Kill one process at once (SIGKILL), e.g. the LD nodes' host; supervision restarts it unless told not to."""
+        self.supervisor.kill(name, restart)
+
+    def resume(self, name: str) -> None:
+        """Start ``name`` again now (after ``kill(name, restart=False)`` or giving up) and supervise it again."""
+        self.supervisor.resume(name)
 
     def stop(self, timeout: float = 10.0) -> None:
-        """SIGINT every process, then SIGKILL what is left after ``timeout`` s."""
-        for proc in self.processes.values():
-            if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, signal.SIGINT)
-                except ProcessLookupError:
-                    pass
-        deadline = time.monotonic() + timeout
-        for proc in self.processes.values():
-            try:
-                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=10)
-        for log in self._logs:
-            log.close()
-        self._logs = []
+        """Stop supervising; SIGINT every process, then SIGKILL what is left after ``timeout`` s."""
+        self.supervisor.stop(timeout)
 
     def __enter__(self) -> Graph:
         return self.start()
@@ -138,14 +155,21 @@ class Graph:
         self.stop()
 
 
+def server_env(env: dict[str, str]) -> dict[str, str]:
+    """Return the environment of the discovery server: ``env`` without the client settings."""
+    return {k: v for k, v in env.items() if k not in ("ROS_DISCOVERY_SERVER", "ROS_SUPER_CLIENT", "ROS_STATIC_PEERS")}
+
+
 def main_composed(args: list[str] | None = None) -> int:
     """Run the simulator and the trial manager in one process and one executor (``GraphConfig.compose``)."""
     import rclpy
 
+    from flocking_ros.security import refuse_security
     from flocking_ros.spin import spin_nodes
     from swarm_sim.sim_node import SimNode
     from trial_manager.manager_node import TrialManager
 
+    refuse_security("sim_manager")
     rclpy.init(args=args)
     return spin_nodes([SimNode(), TrialManager()])
 

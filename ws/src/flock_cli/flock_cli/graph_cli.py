@@ -1,10 +1,12 @@
 """``flock up`` and ``flock run-trial``: the ROS 2 graph from the command line.
 
 - ``flock up --robots 10 --world obs1 --backend batch|pybullet`` starts the simulator, the trial
-  manager and the LD nodes (three processes, see ``flock_cli.graph``) and stays up until Ctrl-C.
+  manager and the LD nodes (three processes, see ``flock_cli.graph``) and stays up, supervised (a process
+  that exits is restarted), until Ctrl-C, SIGTERM or SIGHUP.
 - ``flock run-trial ...`` runs one trial through a running graph (found on the current
   ROS_DOMAIN_ID), or brings one up for the trial, prints the result and can draw it (``--plot``)
-  from the poses recorded in its MCAP bag.
+  from the poses recorded in its MCAP bag. A trial refused, or a graph that stops answering (the
+  trial manager or the simulator gone: ``GraphLost`` after ``lost_after`` s), is one error line, status 1.
 
 ``flock bench ros`` (a trial through a fresh graph, timed) lives in ``flock_cli.bench``.
 """
@@ -20,9 +22,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from flock_cli.options import FORMATTER, add_graph_options, add_ld_options, check_world, graph_config, load_trial_params
+from flock_cli.signals import Terminated
 from flocking_core.trial.task import F_DEFAULT_THETA
 
 if TYPE_CHECKING:
+    from flock_cli.graph import Graph
     from flocking_core.ld.params import LDParams
     from trial_manager.client import TrialOutcome
 
@@ -55,7 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    """Run ``flock up``: bring the graph up and watch it until Ctrl-C (status 1 if a process exits)."""
+    """Run ``flock up``: bring the graph up, supervise it until Ctrl-C/SIGTERM; 1 if a process is given up."""
     from flock_cli.graph import Graph
     from trial_manager.client import TrialClient
 
@@ -69,24 +73,43 @@ def cmd_up(args: argparse.Namespace) -> int:
         print(f"flock up: {len(names)} robots in {args.world}, backend {args.backend}, {args.mode}; "
               f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}; Ctrl-C stops the graph",
               file=sys.stderr, flush=True)
-        while True:
-            dead = graph.failed()
-            if dead:
-                print(f"flock up: process(es) {', '.join(dead)} exited; stopping", file=sys.stderr)
-                return 1
-            time.sleep(0.5)
-    except KeyboardInterrupt:
+        return supervise(graph, "flock up")
+    except KeyboardInterrupt as stop:
         print("flock up: stopping", file=sys.stderr)
+        if isinstance(stop, Terminated):
+            raise  # flock exits 128 + signum
         return 0
     finally:
         graph.stop()
+
+
+def supervise(graph: Graph, program: str) -> int:
+    """Watch ``graph`` (its supervisor restarts what exits) until interrupted; 1 when a process was given up."""
+    while True:
+        lost = graph.given_up()
+        if lost:
+            print(f"{program}: {', '.join(lost)} keep(s) failing at start-up; stopping", file=sys.stderr)
+            return 1
+        time.sleep(0.5)
+
+
+def trial_errors() -> tuple[type[BaseException], ...]:
+    """Return the errors of a trial through the graph that ``flock run-trial`` reports with status 1."""
+    from trial_manager import client
+
+    lost = getattr(client, "GraphLost", None)  # trial_manager.client.GraphLost: no status for lost_after s
+    return (TimeoutError, client.TrialRejected, *([lost] if isinstance(lost, type) else []))
 
 
 def cmd_run_trial(args: argparse.Namespace) -> int:
     """Run ``flock run-trial``: one trial through a running graph or one brought up for it."""
     check_world(args.world)
     params = load_trial_params(args) if (args.params or args.set) else None
-    outcome, started = _run_trial(args, params)
+    try:
+        outcome, started = _run_trial(args, params)
+    except trial_errors() as error:
+        print(f"flock run-trial: error: {error}", file=sys.stderr)
+        return 1
     summary = {"world": args.world, "seed": args.seed, "theta": args.theta, "T": outcome.T, "D": outcome.D,
                "I": outcome.I, "C": outcome.C, "completed": outcome.completed, "failures": outcome.failures,
                "wall_s": outcome.wall_s, "bag_path": outcome.bag_path, "graph": "started" if started else "running"}

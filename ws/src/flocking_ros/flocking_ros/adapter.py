@@ -16,18 +16,44 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, PoseArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, ParameterValue
 from rcl_interfaces.msg import Parameter as ParameterMsg
+from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from flocking_core.ld.params import PARAM_BOUNDS, PARAM_DESCRIPTIONS, PARAM_NAMES, LDParams
 
 # ---------------------------------------------------------------------------- QoS
-SENSOR = qos_profile_sensor_data  # sensor streams: best effort, keep last 5
+# Sensor streams: best effort, keep last 1, volatile (a lost or late reading is never worth re-sending:
+# the next one supersedes it). Publishers offer a deadline (sensor_qos), subscribers may request one.
+SENSOR = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
+                    durability=DurabilityPolicy.VOLATILE)
+# Camera frames and their camera_info: best effort, keep last 5 (a tracker that falls behind by a
+# frame or two works through a short queue instead of losing them; what SENSOR was before).
+FRAMES = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
+                    durability=DurabilityPolicy.VOLATILE)
+SENSING_DEADLINE = 0.25  # s: the deadline a sensing publisher offers by default (<= an LD node's max_sensing_age)
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)  # commands, ticks, events
 RECORDER = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)  # taps of a recorder: never drop
 CLIENT = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # a script's subscriptions
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_DEPTH = 10  # /clock publisher depth (reliable, as rclpy's time source subscribes)
+
+
+def sensor_qos(deadline_s: float | None) -> QoSProfile:
+    """Return SENSOR with a deadline of ``deadline_s`` seconds (None or 0: no deadline).
+
+    A publisher offers the deadline (it promises a message at least this often); a subscriber requests
+    one (it wants one at least this often); they match when offered <= requested.
+    """
+    profile = QoSProfile(depth=SENSOR.depth, history=SENSOR.history, reliability=SENSOR.reliability,
+                         durability=SENSOR.durability)
+    if deadline_s:
+        if not math.isfinite(deadline_s) or deadline_s < 0:
+            raise ValueError(f"a sensing deadline must be a finite number of seconds >= 0, got {deadline_s}")
+        profile.deadline = Duration(nanoseconds=int(round(deadline_s * 1e9)))
+    return profile
+
+
 # No QoS-event handlers: each one is a waitable that the rclpy executor rebuilds on every wait.
 QUIET_PUB = PublisherEventCallbacks(use_default_callbacks=False)
 QUIET_SUB = SubscriptionEventCallbacks(use_default_callbacks=False)

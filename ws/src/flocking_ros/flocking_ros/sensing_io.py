@@ -1,10 +1,11 @@
 """The overhead tracker's emulated sensing as ROS messages, for the simulator and the tracker to come.
 
-Per robot ``k`` it publishes (sensor QoS) ``/robot_<k>/range_bearing`` (RangeBearingArray),
-``/robot_<k>/goal_bearing`` (GoalBearing), ``/robot_<k>/ir`` (IrReadings) and ``/robot_<k>/odom``
-(Odometry2D). Range/bearing, goal bearing and IR are in the robot frame ``robot_<k>/base_link``
-(m, rad, x forward, y left); odometry is the robot's pose in the ``odom`` frame, which here is the
-world frame (m, m, rad). The readings come from ``flocking_core.world.sensing.emulate_range_bearing``.
+Per robot ``k`` it publishes (sensor QoS: best effort, keep last 1; range_bearing also offers a deadline)
+``/robot_<k>/range_bearing`` (RangeBearingArray), ``/robot_<k>/goal_bearing`` (GoalBearing),
+``/robot_<k>/ir`` (IrReadings) and ``/robot_<k>/odom`` (Odometry2D). Range/bearing, goal bearing
+and IR are in the robot frame ``robot_<k>/base_link`` (m, rad, x forward, y left); odometry is the
+robot's pose in the ``odom`` frame, which here is the world frame (m, m, rad). The readings come
+from ``flocking_core.world.sensing.emulate_range_bearing``.
 """
 from __future__ import annotations
 
@@ -18,18 +19,22 @@ from rclpy.node import Node
 
 from flocking_core.world.sensing import SENSOR_RANGE, emulate_range_bearing
 from flocking_interfaces.msg import GoalBearing, IrReadings, Odometry2D, RangeBearingArray
-from flocking_ros.adapter import QUIET_PUB, SENSOR, to_stamp
+from flocking_ros.adapter import QUIET_PUB, SENSING_DEADLINE, SENSOR, sensor_qos, to_stamp
 
 
 class SensingPublisher:
     """The sensor topics of ``robots`` robots on ``node``.
 
     ``robot_model`` gives the IR layout (``ir_angle_array()`` rad, ``ir_min_range`` and
-    ``ir_max_range`` m); ``sensor_range`` (m) is the range/bearing sensor's reach.
+    ``ir_max_range`` m); ``sensor_range`` (m) is the range/bearing sensor's reach; the publishers
+    offer ``deadline`` (s, None or 0 = none): a subscriber requesting a deadline of at least this
+    (an LD node requests its ``max_sensing_age``) is matched.
     """
 
-    def __init__(self, node: Node, robots: int, robot_model: Any, sensor_range: float = SENSOR_RANGE) -> None:
+    def __init__(self, node: Node, robots: int, robot_model: Any, sensor_range: float = SENSOR_RANGE,
+                 deadline: float | None = SENSING_DEADLINE) -> None:
         self.robots = robots
+        rb_qos = sensor_qos(deadline)  # the deadline on range_bearing only: it paces a robot's cycle
         self.sensor_range = sensor_range  # m: the emulated range/bearing sensor's reach
         ir_angles = array.array("d", robot_model.ir_angle_array().tobytes())
         self.rb_pubs, self.goal_pubs, self.ir_pubs, self.odom_pubs = [], [], [], []
@@ -37,7 +42,7 @@ class SensingPublisher:
         for k in range(robots):
             ns = f"/robot_{k}"
             frame = f"robot_{k}/base_link"
-            self.rb_pubs.append(node.create_publisher(RangeBearingArray, f"{ns}/range_bearing", SENSOR,
+            self.rb_pubs.append(node.create_publisher(RangeBearingArray, f"{ns}/range_bearing", rb_qos,
                                                       event_callbacks=QUIET_PUB))
             self.goal_pubs.append(node.create_publisher(GoalBearing, f"{ns}/goal_bearing", SENSOR,
                                                         event_callbacks=QUIET_PUB))

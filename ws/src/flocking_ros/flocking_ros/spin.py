@@ -8,6 +8,8 @@ import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from flocking_ros.security import refuse_security
+
 EXECUTORS = ("single", "events")
 
 
@@ -42,8 +44,10 @@ def run_node(program: str, make_node: Callable[[], Node], args: list[str] | None
     """Run one node process: ``rclpy.init``, ``make_node()``, spin until shutdown; returns the exit status.
 
     A ValueError or OSError while making the node (a bad parameter, world, model or calibration file)
-    is printed as one line ``<program>: error: ...`` and gives exit status 2.
+    is printed as one line ``<program>: error: ...`` and gives exit status 2, and so does
+    ``ROS_SECURITY_ENABLE=true`` (``flocking_ros.security``: these wheels have no DDS Security).
     """
+    refuse_security(program)
     rclpy.init(args=args)
     try:
         node = make_node()

@@ -1,13 +1,25 @@
 """``ld_node``: the LD controller of one robot as a ROS 2 node (namespace ``/robot_<k>``).
 
-Subscribes (sensor QoS) to ``range_bearing``, ``goal_bearing``, ``ir`` and ``odom``; when all four
-inputs of one sensory cycle (same header stamp) have arrived it calls the core controller
-(``flocking_core.ld.controller.RobotController``, i.e. ``flocking_core.ld.law.ld_step``) once and publishes
-``cmd_wheels``. Bearings are used as the unit vectors the message carries, or as cos/sin of the angles when it
-carries angles only.
-Told it has failed (``/trial/failures`` naming its robot) it commands zero until the next trial
-starts (a ``range_bearing`` message with ``cycle == 0``). A repeated cycle (the simulator re-sent
-late inputs) is answered with the same command again, without advancing the controller state.
+Subscribes to ``range_bearing``, ``goal_bearing``, ``ir`` and ``odom`` (best effort, keep last 1,
+requesting a deadline of ``max_sensing_age``; ``ld_flocking.inputs``), refusing and counting any
+message with a non-finite value, a negative range or inconsistent array lengths. When it acts it
+calls the core controller (``flocking_core.ld.controller.RobotController``, i.e.
+``flocking_core.ld.law.ld_step``) once and commands its base (``ld_flocking.base``: WheelSpeeds on
+``cmd_wheels`` or Twist on ``cmd_vel``, always within the robot model's wheel limits):
+
+- ``companion_wait`` == 0 (default, lockstep): when all four inputs of one sensory cycle (same header
+  stamp) have arrived; a repeated cycle (the simulator re-sent late inputs) is answered with the
+  same command again, without advancing the controller state. A lockstep graph stays bit-identical
+  to the batch engine.
+- ``companion_wait`` > 0 (real time over a lossy link): once a range_bearing of a new cycle arrived,
+  when its companions arrive or at the latest ``companion_wait`` s later, with the freshest goal, IR
+  and odometry not older (by stamp) than ``max_sensing_age`` before it; zero when one is older. It
+  never acts on a range_bearing older than one it has received.
+
+Safety (``ld_flocking.safety``): the base is stopped when sensing is older than ``max_sensing_age``
+wall seconds, at once when told it has failed (``/trial/failures`` naming its robot; until the next
+trial, i.e. a range_bearing with ``cycle == 0``), and on SIGINT/SIGTERM/SIGHUP (``ld_flocking.run``).
+Its health goes out as RobotStatus on ``status``.
 
 The 8 LD parameters are ROS parameters (``V``, ``N``, ``C``, ``M``, ``K0``, ``K1``, ``K2``, ``P``) with
 descriptions and ranges from ``flocking_core.ld.params``; an out-of-range or non-finite value is refused
@@ -20,13 +32,14 @@ robot's computer.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from typing import Any
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -34,9 +47,27 @@ from flocking_core.ld.controller import RobotController
 from flocking_core.ld.law import RANGE_BEARING_CONTROLLERS
 from flocking_core.ld.params import PARAM_BOUNDS, PARAM_NAMES, LDParams, ParameterError, validate_value
 from flocking_core.ld.robot import load_robot
-from flocking_interfaces.msg import FailureEvent, GoalBearing, IrReadings, Odometry2D, RangeBearingArray, WheelSpeeds
-from flocking_ros.adapter import QUIET_PUB, QUIET_SUB, RELIABLE, SENSOR, ld_descriptor, ld_ros_value, stamp_ns, text
-from flocking_ros.spin import EXECUTORS, make_executor, spin_nodes
+from flocking_interfaces.msg import FailureEvent, GoalBearing, IrReadings, Odometry2D, RangeBearingArray
+from flocking_ros.adapter import QUIET_SUB, RELIABLE, SENSOR, stamp_ns
+from flocking_ros.spin import EXECUTORS
+
+from .base import Base, base_kind
+from .inputs import (
+    InputError,
+    RateLimitedLog,
+    RefusalLog,
+    incompatible_qos_events,
+    parse_goal,
+    parse_ir,
+    parse_odom,
+    parse_range_bearing,
+    sensing_qos,
+)
+from .parameters import declare_parameters
+from .run import parse_ids, run_robots
+from .safety import Safety
+
+COMPANIONS = ("goal_bearing", "ir", "odom")  # the inputs that go with a range_bearing, stamps[1:]
 
 
 class LDNode(Node):
@@ -45,42 +76,51 @@ class LDNode(Node):
     def __init__(self, robot_id: int, robot_model: str = "moorebot", **kwargs: Any) -> None:
         super().__init__("ld_node", namespace=f"/robot_{robot_id}", **kwargs)
         self.robot_id = robot_id
-        self.declare_parameter("robot_id", robot_id, ParameterDescriptor(
-            description="index of this robot in the swarm (namespace /robot_<robot_id>)", read_only=True))
-        self.declare_parameter("robot_model", robot_model, text(
-            "robot model name or YAML path (IR layout, wheel limits)", read_only=True))
-        self.declare_parameter("controller", "ld", text(
-            "control law: ld, or centring (LD without the dCoM term)", read_only=True))
-        defaults = LDParams.default()
-        for name in PARAM_NAMES:
-            self.declare_parameter(name, ld_ros_value(name, getattr(defaults, name)), ld_descriptor(name))
+        declare_parameters(self, robot_id, robot_model)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.params = LDParams.from_mapping({name: self.get_parameter(name).value for name in PARAM_NAMES}).as_array()
-
         controller = self.get_parameter("controller").value
         if controller not in RANGE_BEARING_CONTROLLERS:
             raise ValueError(f"controller must be one of {', '.join(RANGE_BEARING_CONTROLLERS)} (the laws that run "
                              f"from range and bearing alone), got '{controller}'")
-        model = load_robot(self.get_parameter("robot_model").value)
+        self.max_age = float(self.get_parameter("max_sensing_age").value)
+        self.wait = float(self.get_parameter("companion_wait").value)
+        if self.wait >= self.max_age:
+            raise ValueError(f"companion_wait ({self.wait} s) must be shorter than max_sensing_age ({self.max_age} s)")
+        self.model = model = load_robot(self.get_parameter("robot_model").value)
         self.controller = RobotController(model, controller)
         # Warm up (numba dispatch, first-call costs) so that the first cycle of a trial is not late.
         ir = np.full(len(model.ir_angles), model.ir_max_range)
         self.controller.command(self.params, np.ones(1), np.ones(1), np.zeros(1), 1.0, 0.0, ir, (0.0, 0.0, 0.0))
         self.controller.reset()
+        self.base = Base(self, base_kind(self.get_parameter("base").value, model), model, f"robot_{robot_id}/base_link")
+        self.refusals = RefusalLog(self.get_logger().warning)
+        self.gaps = RateLimitedLog(self.get_logger().warning)
+        self.safety = Safety(self, robot_id, self.base, self.refusals, self.max_age,
+                             float(self.get_parameter("status_period").value))
         self.failed = False
         self.trial_start = -1  # stamp (ns) of the current trial's first cycle
+        self.newest = -1  # stamp (ns) of the newest range_bearing this trial
         self.done_stamp = -1  # stamp (ns) of the last cycle answered
-        self.rb = RangeBearingArray()  # the latest inputs; read only once all four share a stamp
-        self.goal = GoalBearing()
-        self.ir = IrReadings()
-        self.odom = Odometry2D()
-        self.stamps = [-1, -1, -1, -1]
-        self.command = WheelSpeeds()
-        self.command.header.frame_id = f"robot_{robot_id}/base_link"
+        self.command = (0.0, 0.0)  # the answer to that cycle (m/s)
+        self.rb: tuple[np.ndarray, np.ndarray, np.ndarray, Time] | None = None  # the latest inputs, parsed
+        self.goal = (1.0, 0.0)
+        self.ir = ir
+        self.odom = (0.0, 0.0, 0.0)
+        self.stamps = [-1, -1, -1, -1]  # of rb, goal, ir, odom
+        self.pending = -1  # companion_wait > 0: stamp (ns) of a range_bearing awaiting its companions
+        self.wait_timer = None
+        if self.wait > 0.0:
+            self.wait_timer = self.create_timer(self.wait, self._on_wait, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.wait_timer.cancel()
+        self._subscribe()
 
-        self.cmd_pub = self.create_publisher(WheelSpeeds, "cmd_wheels", RELIABLE, event_callbacks=QUIET_PUB)
-        self.create_subscription(RangeBearingArray, "range_bearing", self._on_range_bearing, SENSOR,
-                                 event_callbacks=QUIET_SUB)
+    def _subscribe(self) -> None:
+        """Subscribe to the sensing (lossy-link QoS) and to failure events (reliable)."""
+        qos = sensing_qos(self.max_age)
+        self.create_subscription(RangeBearingArray, "range_bearing", self._on_range_bearing, qos,
+                                 event_callbacks=incompatible_qos_events(self.get_logger().error,
+                                                                         "range_bearing", self.max_age))
         self.create_subscription(GoalBearing, "goal_bearing", self._on_goal, SENSOR, event_callbacks=QUIET_SUB)
         self.create_subscription(IrReadings, "ir", self._on_ir, SENSOR, event_callbacks=QUIET_SUB)
         self.create_subscription(Odometry2D, "odom", self._on_odom, SENSOR, event_callbacks=QUIET_SUB)
@@ -104,61 +144,121 @@ class LDNode(Node):
     def _on_failure(self, msg: FailureEvent) -> None:
         if msg.robot_id == self.robot_id and stamp_ns(msg.header.stamp) >= self.trial_start:
             self.failed = True
+            self.safety.fail(f"told to fail ({msg.cause or 'no cause given'}): base stopped until the next trial")
 
     def _on_range_bearing(self, msg: RangeBearingArray) -> None:
-        self.rb = msg
-        self.stamps[0] = stamp_ns(msg.header.stamp)
-        self._try_cycle(self.stamps[0])
-
-    def _on_goal(self, msg: GoalBearing) -> None:
-        self.goal = msg
-        self.stamps[1] = stamp_ns(msg.header.stamp)
-        self._try_cycle(self.stamps[1])
-
-    def _on_ir(self, msg: IrReadings) -> None:
-        self.ir = msg
-        self.stamps[2] = stamp_ns(msg.header.stamp)
-        self._try_cycle(self.stamps[2])
-
-    def _on_odom(self, msg: Odometry2D) -> None:
-        self.odom = msg
-        self.stamps[3] = stamp_ns(msg.header.stamp)
-        self._try_cycle(self.stamps[3])
-
-    def _try_cycle(self, stamp: int) -> None:
-        stamps = self.stamps
-        if stamps[0] != stamp or stamps[1] != stamp or stamps[2] != stamp or stamps[3] != stamp:
+        try:
+            ranges, bear_x, bear_y = parse_range_bearing(msg)
+        except InputError as error:
+            self.refusals.refuse("range_bearing", str(error))
             return
-        command = self.command
-        if stamp == self.done_stamp:
-            self.cmd_pub.publish(command)  # inputs re-sent: the same answer again
-            return
-        rb = self.rb
-        if rb.cycle == 0:
+        stamp = stamp_ns(msg.header.stamp)
+        if msg.cycle == 0 and (stamp != self.trial_start or stamp != self.done_stamp):  # not a re-sent cycle 0
             self.controller.reset()
             self.failed = False
             self.trial_start = stamp
-        if self.failed:
+            self.newest = -1
+            self.safety.new_trial()
+        elif stamp < self.newest:
+            return  # older than a range_bearing already received: never acted on
+        if stamp > self.newest:
+            self.newest = stamp
+            self.safety.count_cycle(msg.cycle)
+        self.safety.sensed()
+        self.rb = (ranges, bear_x, bear_y, msg.header.stamp)
+        self.stamps[0] = stamp
+        if self.wait_timer is None:
+            self._try_cycle(stamp)
+        elif stamp == self.done_stamp:
+            self.base.send(self.command[0], self.command[1], msg.header.stamp)  # re-sent: the same answer again
+        elif self._companions_of(stamp):
+            self._act(stamp)
+        elif self.pending < 0:
+            self.pending = stamp
+            self.wait_timer.reset()
+        else:
+            self.pending = stamp  # a newer one supersedes the one awaited; the wait keeps its deadline
+
+    def _on_goal(self, msg: GoalBearing) -> None:
+        try:
+            self.goal = parse_goal(msg)
+        except InputError as error:
+            self.refusals.refuse("goal_bearing", str(error))
+            return
+        self._companion(1, stamp_ns(msg.header.stamp))
+
+    def _on_ir(self, msg: IrReadings) -> None:
+        try:
+            self.ir = parse_ir(msg, len(self.model.ir_angles))
+        except InputError as error:
+            self.refusals.refuse("ir", str(error))
+            return
+        self._companion(2, stamp_ns(msg.header.stamp))
+
+    def _on_odom(self, msg: Odometry2D) -> None:
+        try:
+            self.odom = parse_odom(msg)
+        except InputError as error:
+            self.refusals.refuse("odom", str(error))
+            return
+        self._companion(3, stamp_ns(msg.header.stamp))
+
+    def _companion(self, index: int, stamp: int) -> None:
+        """Note a companion input (``stamps[index]``) stamped ``stamp``; act if that completes a cycle."""
+        self.stamps[index] = stamp
+        if self.wait_timer is None:
+            self._try_cycle(stamp)
+        elif self.pending == stamp and self._companions_of(stamp):
+            self._act(stamp)
+
+    def _companions_of(self, stamp: int) -> bool:
+        """Whether the three companions stored are stamped ``stamp``."""
+        stamps = self.stamps
+        return stamps[1] == stamp and stamps[2] == stamp and stamps[3] == stamp
+
+    def _try_cycle(self, stamp: int) -> None:
+        """Lockstep: act when all four inputs share ``stamp``; a cycle answered already gets the same answer."""
+        stamps = self.stamps
+        if stamps[0] != stamp or stamps[1] != stamp or stamps[2] != stamp or stamps[3] != stamp:
+            return
+        if stamp == self.done_stamp:
+            assert self.rb is not None
+            self.base.send(self.command[0], self.command[1], self.rb[3])  # inputs re-sent: the same answer again
+            return
+        self._act(stamp)
+
+    def _on_wait(self) -> None:
+        """companion_wait elapsed after a new range_bearing: act with the freshest companions, zero if stale."""
+        assert self.wait_timer is not None
+        self.wait_timer.cancel()
+        stamp, self.pending = self.pending, -1
+        if stamp < 0 or stamp != self.stamps[0]:
+            return
+        oldest = stamp - int(round(self.max_age * 1e9))
+        stale = [name for name, seen in zip(COMPANIONS, self.stamps[1:]) if seen < oldest]
+        if stale:
+            self.gaps.emit(f"cycle stamped {stamp} ns: no {', '.join(stale)} within max_sensing_age "
+                           f"({self.max_age} s) of it; commanded zero")
+        self._act(stamp, zero=bool(stale))
+
+    def _act(self, stamp: int, zero: bool = False) -> None:
+        """Answer the range_bearing stamped ``stamp`` with the stored inputs (zero when failed or ``zero``)."""
+        rb = self.rb
+        assert rb is not None
+        if self.wait_timer is not None:
+            self.pending = -1
+            self.wait_timer.cancel()
+        if self.safety.state == "stopped":
+            return
+        if self.failed or zero:
             left = right = 0.0
         else:
-            ranges = np.frombuffer(rb.range, dtype=np.float64)
-            if len(rb.bearing_x) == len(ranges) and len(rb.bearing_y) == len(ranges):
-                bear_x = np.frombuffer(rb.bearing_x, dtype=np.float64)
-                bear_y = np.frombuffer(rb.bearing_y, dtype=np.float64)
-            else:
-                bearing = np.frombuffer(rb.bearing, dtype=np.float64)
-                bear_x, bear_y = np.cos(bearing), np.sin(bearing)
-            goal = self.goal
-            goal_x, goal_y = (goal.x, goal.y) if goal.has_vector else (math.cos(goal.bearing), math.sin(goal.bearing))
-            odom = self.odom
-            left, right = self.controller.command(self.params, ranges, bear_x, bear_y, goal_x, goal_y,
-                                                  np.frombuffer(self.ir.range, dtype=np.float64),
-                                                  (odom.x, odom.y, odom.heading))
-        command.header.stamp = rb.header.stamp
-        command.left = float(left)
-        command.right = float(right)
+            left, right = self.controller.command(self.params, rb[0], rb[1], rb[2], self.goal[0], self.goal[1],
+                                                  self.ir, self.odom)
         self.done_stamp = stamp
-        self.cmd_pub.publish(command)
+        self.command = (float(left), float(right))
+        self.safety.answered = rb[3]
+        self.base.send(self.command[0], self.command[1], rb[3])
 
 
 def main(args: list[str] | None = None) -> int:
@@ -173,33 +273,18 @@ def main(args: list[str] | None = None) -> int:
     parser.add_argument("--robot-model", default="moorebot")
     parser.add_argument("--executor", default="single", choices=EXECUTORS)
     options = parser.parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
-    if options.robot is not None:
-        ids = [options.robot]
-    elif options.ids:
-        try:
-            ids = [int(k) for k in options.ids.split(",")]
-        except ValueError:
-            print(f"ld_node: error: --ids expects comma-separated integers, got '{options.ids}'", file=sys.stderr)
-            return 2
-    else:
-        ids = list(range(options.first, options.first + (options.robots or 1)))
-    if any(k < 0 for k in ids):
-        print("ld_node: error: robot ids must be non-negative", file=sys.stderr)
+    try:
+        ids = parse_ids(options)
+    except ValueError as error:
+        print(f"ld_node: error: {error}", file=sys.stderr)
         return 2
-    rclpy.init(args=argv)
     # No rosout publisher and no type-description service per robot: fewer entities for the executor.
     quiet = [Parameter("start_type_description_service", value=False)]
-    nodes: list[LDNode] = []
-    try:
-        for k in ids:
-            nodes.append(LDNode(k, options.robot_model, enable_rosout=False, parameter_overrides=quiet))
-    except ValueError as error:  # a bad controller or robot model (ModelError is a ValueError)
-        print(f"ld_node: error: {error}", file=sys.stderr)
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        return 2
-    return spin_nodes(nodes, make_executor(options.executor))
+
+    def make_node(k: int) -> LDNode:
+        return LDNode(k, options.robot_model, enable_rosout=False, parameter_overrides=quiet)
+
+    return run_robots("ld_node", ids, make_node, options.executor, argv)
 
 
 if __name__ == "__main__":

@@ -91,7 +91,7 @@ def test_failed_robot_commands_zero_until_next_trial(context: object, monkeypatc
 
     node = LDNode(1, context=context)
     sent: list[tuple[float, float]] = []
-    monkeypatch.setattr(node.cmd_pub, "publish", lambda msg: sent.append((msg.left, msg.right)))
+    monkeypatch.setattr(node.base.publisher, "publish", lambda msg: sent.append((msg.left, msg.right)))
     try:
         def cycle(k: int) -> None:
             stamp = Time(sec=10 + k)
@@ -114,6 +114,7 @@ def test_failed_robot_commands_zero_until_next_trial(context: object, monkeypatc
         event = FailureEvent(robot_id=1, cause="injected")
         event.header.stamp = Time(sec=11)
         node._on_failure(event)
+        assert sent[-1] == (0.0, 0.0)  # at once, not only at the next cycle
         cycle(2)
         cycle(3)
         assert sent[-2:] == [(0.0, 0.0), (0.0, 0.0)]

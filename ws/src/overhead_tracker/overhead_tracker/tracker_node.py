@@ -47,6 +47,7 @@ from flocking_core.vision.render import MARKER_MODES
 from flocking_core.world.layout import with_robot_count
 from flocking_core.world.sensing import IrCaster
 from flocking_ros.adapter import (
+    FRAMES,
     NS_PER_S,
     QUIET_PUB,
     QUIET_SUB,
@@ -123,8 +124,8 @@ class TrackerNode(Node):
                 self.get_logger().error(f"cannot open video source '{source}': every read is refused")
             self.create_timer(1.0 / float(self.get_parameter("rate").value), self._on_capture)
         else:
-            self.create_subscription(Image, "/camera/image_raw", self._on_image, SENSOR, event_callbacks=QUIET_SUB)
-            self.create_subscription(CameraInfo, "/camera/camera_info", self._on_camera_info, SENSOR,
+            self.create_subscription(Image, "/camera/image_raw", self._on_image, FRAMES, event_callbacks=QUIET_SUB)
+            self.create_subscription(CameraInfo, "/camera/camera_info", self._on_camera_info, FRAMES,
                                      event_callbacks=QUIET_SUB)
         self.pose_array = PoseArray()
         self.pose_array.header.frame_id = "world"

@@ -5,8 +5,14 @@ command stamped for that cycle, then step. A robot still silent ``resend_after``
 the inputs went out gets its inputs again (once per cycle); one still silent ``watchdog_timeout``
 s after is stopped for good (reported in the next ``SimCycle.stopped``) and the cycle steps.
 
-Real time: step every ``dt`` wall seconds with the latest command of each robot; a robot whose
-latest command is older than ``watchdog_timeout`` s gets zero wheels.
+Real time: step every ``dt / time_scale`` wall seconds (``time_scale`` simulated seconds per wall
+second) with the latest command of each robot; a robot whose latest command is older than
+``watchdog_timeout`` wall seconds gets zero wheels.
+
+Commands reach a clocking already checked by the actuator limits (``swarm_sim.commands``): the node
+asks ``takes(robot, stamp)`` first, checks the command, then hands the safe wheels to ``take``. A
+Twist has no stamp (``stamp`` None): in lockstep it counts as the answer of the current cycle, so
+twist bases are meant for real time (a late twist can answer the wrong cycle).
 """
 from __future__ import annotations
 
@@ -14,9 +20,6 @@ import time
 from typing import Protocol
 
 import numpy as np
-
-from flocking_interfaces.msg import WheelSpeeds
-from flocking_ros.adapter import stamp_ns
 
 from .stats import RunStats
 
@@ -53,7 +56,7 @@ class Lockstep:
         self.resent = False  # the current cycle's late inputs were re-sent
 
     @staticmethod
-    def timer_period(dt: float, resend_after: float) -> float:
+    def timer_period(dt: float, resend_after: float, time_scale: float) -> float:
         """Wall period (s) of the watchdog timer."""
         return min(0.05, resend_after)
 
@@ -74,14 +77,15 @@ class Lockstep:
         if not self.pending:
             sim.step()
 
-    def on_command(self, robot: int, msg: WheelSpeeds) -> None:
-        """Take a robot's command if it answers the current cycle; the last one awaited steps."""
+    def takes(self, robot: int, stamp: int | None) -> bool:
+        """Whether a command stamped ``stamp`` (ns; None: unstamped, a twist) answers the awaited cycle."""
+        return robot in self.pending and (stamp is None or stamp == self.sim.sim_ns)
+
+    def take(self, robot: int, wheels: np.ndarray) -> None:
+        """Take a robot's checked answer ``wheels`` (2,) m/s; the last one awaited steps."""
         sim = self.sim
-        if robot not in self.pending or stamp_ns(msg.header.stamp) != sim.sim_ns:
-            return
         sim.stats.latencies.append(time.perf_counter() - self.published_at)
-        sim.wheels[robot, 0] = msg.left
-        sim.wheels[robot, 1] = msg.right
+        sim.wheels[robot] = wheels
         self.pending.discard(robot)
         if not self.pending:
             sim.stats.cmd_phases.append(time.perf_counter() - self.published_at)
@@ -110,9 +114,9 @@ class Realtime:
         self.last_cmd = np.zeros(sim.n)  # perf_counter (s) of each robot's latest command
 
     @staticmethod
-    def timer_period(dt: float, resend_after: float) -> float:
-        """Wall period (s) of the stepping timer: one cycle."""
-        return dt
+    def timer_period(dt: float, resend_after: float, time_scale: float) -> float:
+        """Wall period (s) of the stepping timer: one cycle, ``time_scale`` simulated s per wall s."""
+        return dt / time_scale
 
     def accepts_go(self, stamp: int, cycle: int) -> bool:
         """Whether a /sim/go stamped ``stamp`` (ns) belongs to the current trial."""
@@ -125,13 +129,14 @@ class Realtime:
     def inputs_published(self, published_at: float) -> None:
         """Await nothing: real time steps on its timer."""
 
-    def on_command(self, robot: int, msg: WheelSpeeds) -> None:
-        """Take a working robot's command as its wheels until the next one."""
-        sim = self.sim
-        if not sim.failed[robot]:
-            sim.wheels[robot, 0] = msg.left
-            sim.wheels[robot, 1] = msg.right
-            self.last_cmd[robot] = time.perf_counter()
+    def takes(self, robot: int, stamp: int | None) -> bool:
+        """Whether a working robot's command is taken (any stamp: the latest command counts)."""
+        return not self.sim.failed[robot]
+
+    def take(self, robot: int, wheels: np.ndarray) -> None:
+        """Take a working robot's checked command ``wheels`` (2,) m/s until the next one."""
+        self.sim.wheels[robot] = wheels
+        self.last_cmd[robot] = time.perf_counter()
 
     def on_timer(self, now: float, timeout: float, resend: float) -> None:
         """One real-time cycle: step with the latest commands, then publish the next inputs."""

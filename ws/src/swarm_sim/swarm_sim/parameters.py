@@ -8,7 +8,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from flocking_core.physics import BACKENDS
-from flocking_ros.adapter import float_range, int_range, text
+from flocking_ros.adapter import SENSING_DEADLINE, float_range, int_range, text
 
 from .clocking import MODES
 
@@ -30,6 +30,13 @@ def declare_parameters(node: Node) -> None:
     node.declare_parameter("clock_period", 0.02, float_range(
         "publish /clock at most once per this many wall seconds (and at every trial start); 0 = every cycle",
         0.0, 10.0))
+    node.declare_parameter("time_scale", 1.0, float_range(
+        "realtime: simulated seconds per wall second (the stepping period is dt / time_scale wall s; the "
+        "watchdog stays in wall seconds); fixed at start-up", 0.1, 20.0, read_only=True))
+    node.declare_parameter("sensing_deadline", SENSING_DEADLINE, float_range(
+        "deadline (s) offered by the sensing publishers (QoS): an LD node requests its max_sensing_age and "
+        "matches only when this is not larger, so 0 (none) leaves such nodes without sensing; fixed at start-up",
+        0.0, 60.0, read_only=True))
     node.declare_parameter("range_noise", 0.0, float_range("std of Gaussian range noise (m)", 0.0, 10.0))
     node.declare_parameter("bearing_noise", 0.0, float_range("std of Gaussian bearing noise (rad)", 0.0, math.pi))
 

@@ -2,8 +2,10 @@
 
 Publishes ``/clock``, per robot ``/robot_<k>/{range_bearing, goal_bearing, ir, odom}`` (sensor QoS,
 ``flocking_ros.sensing_io``), ground-truth ``/sim/poses`` (PoseArray) and the lockstep tick
-``/sim/cycle``; subscribes to ``/robot_<k>/cmd_wheels`` and to the trial manager's ``/sim/go``;
-serves ``/swarm_sim/reposition``.
+``/sim/cycle``; subscribes to ``/robot_<k>/cmd_wheels`` (or, when the robot model's base is
+``twist``, ``/robot_<k>/cmd_vel``, geometry_msgs/Twist) and to the trial manager's ``/sim/go``;
+serves ``/swarm_sim/reposition``. Every command goes through the actuator limits of
+``swarm_sim.commands`` (non-finite: ignored; too fast: clipped; both counted in ``SimCycle``).
 
 One cycle (the order of ``flocking_core.trial.stepper.run_stepped_trial``):
   1. ``/sim/go`` for the cycle arrives (the trial manager applied failures and the spread);
@@ -25,7 +27,7 @@ import time
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import PoseArray
+from geometry_msgs.msg import PoseArray, Twist
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -49,6 +51,7 @@ from flocking_ros.sensing_io import SensingPublisher
 from flocking_ros.spin import run_node
 
 from .clocking import CLOCKINGS, MODES
+from .commands import CommandGate
 from .parameters import check_parameter_changes, declare_parameters
 from .stats import RunStats
 
@@ -82,10 +85,11 @@ class SimNode(Node):
         self.clock_sent = 0.0  # perf_counter of the last /clock
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._publish_clock()
-        period = self.clocking.timer_period(self.dt, float(value("resend_after").value))
+        period = self.clocking.timer_period(self.dt, float(value("resend_after").value),
+                                            float(value("time_scale").value))
         self.create_timer(period, self._on_timer, clock=self.steady)
         self.get_logger().info(f"world {self.world.name}, {self.n} robots, backend {self.backend_name}, "
-                               f"{self.mode}, dt {self.dt} s")
+                               f"{self.mode}, dt {self.dt} s, {self.robot.base} base")
 
     # ------------------------------------------------------------------ set-up
     def _create_io(self) -> None:
@@ -96,10 +100,17 @@ class SimNode(Node):
         self.stats_pub = self.create_publisher(String, "~/stats", RELIABLE, event_callbacks=QUIET_PUB)
         self.create_subscription(CycleGo, "/sim/go", self._on_go, RELIABLE, event_callbacks=QUIET_SUB)
         self.create_service(Reposition, "~/reposition", self._on_reposition)
-        self.sensing = SensingPublisher(self, self.n, self.robot)
+        self.sensing = SensingPublisher(self, self.n, self.robot,
+                                        deadline=float(self.get_parameter("sensing_deadline").value))
+        self.gate = CommandGate(self.n, self.robot, self.get_logger())
+        twist = self.robot.base == "twist"
         for k in range(self.n):
-            self.create_subscription(WheelSpeeds, f"/robot_{k}/cmd_wheels", functools.partial(self._on_command, k),
-                                     RELIABLE, event_callbacks=QUIET_SUB)
+            if twist:  # the ROS base convention: reliable, depth 10
+                self.create_subscription(Twist, f"/robot_{k}/cmd_vel", functools.partial(self._on_twist, k), 10,
+                                         event_callbacks=QUIET_SUB)
+            else:
+                self.create_subscription(WheelSpeeds, f"/robot_{k}/cmd_wheels",
+                                         functools.partial(self._on_command, k), RELIABLE, event_callbacks=QUIET_SUB)
         self.pose_array = PoseArray()
         self.pose_array.header.frame_id = "world"
 
@@ -146,6 +157,7 @@ class SimNode(Node):
         """Place the robots at ``poses`` (n, 3) and wait for the first /sim/go, one cycle on."""
         self.physics.reset(poses)
         self.stats.start_trial()
+        self.gate.start_trial()
         self.seed = seed
         self.range_noise = float(self.get_parameter("range_noise").value)
         self.bearing_noise = float(self.get_parameter("bearing_noise").value)
@@ -195,13 +207,22 @@ class SimNode(Node):
                                     self.range_noise, self.bearing_noise, self.seed, only)
 
     def _on_command(self, robot: int, msg: WheelSpeeds) -> None:
-        if self.running:
-            self.clocking.on_command(robot, msg)
+        if self.running and self.clocking.takes(robot, stamp_ns(msg.header.stamp)):
+            wheels = self.gate.wheels(robot, msg.left, msg.right)
+            if wheels is not None:
+                self.clocking.take(robot, wheels)
+
+    def _on_twist(self, robot: int, msg: Twist) -> None:
+        if self.running and self.clocking.takes(robot, None):  # no stamp: the current cycle's answer
+            wheels = self.gate.twist(robot, msg.linear.x, msg.angular.z)
+            if wheels is not None:
+                self.clocking.take(robot, wheels)
 
     def step(self) -> None:
         """Step the backend one cycle with ``wheels`` (zero for failed robots); publish the tick."""
         self.wheels[self.failed] = 0.0
-        self.physics.step(self.wheels)
+        applied = self.wheels.copy()
+        self.physics.step(applied)
         after = self.physics.poses()
         self.cycle += 1
         self.stats.cycles_run += 1
@@ -220,6 +241,10 @@ class SimNode(Node):
         tick.y = array.array("d", np.ascontiguousarray(after[:, 1]).tobytes())
         tick.heading = array.array("d", np.ascontiguousarray(after[:, 2]).tobytes())
         tick.stopped = array.array("I", self.stopped)
+        tick.left = array.array("d", np.ascontiguousarray(applied[:, 0]).tobytes())
+        tick.right = array.array("d", np.ascontiguousarray(applied[:, 1]).tobytes())
+        tick.clamped_commands = array.array("I", self.gate.clamped.tobytes())
+        tick.rejected_commands = array.array("I", self.gate.rejected.tobytes())
         self.stopped = []
         self.waiting_go = True
         self.go_wait_since = time.perf_counter()

@@ -79,3 +79,41 @@ def test_lockstep_resend_and_watchdog(context: object, monkeypatch: pytest.Monke
         assert node.failed.tolist() == [False, False, True]
     finally:
         node.destroy_node()
+
+
+def test_lockstep_ignores_a_non_finite_answer_and_clips_a_fast_one(context: object,
+                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    import math
+
+    from rclpy.parameter import Parameter
+    from rclpy.publisher import Publisher
+
+    from flocking_interfaces.msg import CycleGo, WheelSpeeds
+    from flocking_interfaces.srv import Reposition
+    from flocking_ros.adapter import to_stamp
+    from swarm_sim.sim_node import SimNode
+
+    node = SimNode(context=context, parameter_overrides=[Parameter("robots", value=2)])
+    sent: list[tuple[str, Any]] = []
+    monkeypatch.setattr(Publisher, "publish", lambda pub, msg: sent.append((pub.topic_name, msg)))
+    try:
+        limit = node.robot.max_wheel_speed
+        assert node._on_reposition(Reposition.Request(seed=1), Reposition.Response()).success
+        go = CycleGo(cycle=0)
+        go.header.stamp = to_stamp(node.sim_ns)
+        node._on_go(go)
+
+        def answer(robot: int, left: float, right: float) -> None:
+            cmd = WheelSpeeds(left=left, right=right)
+            cmd.header.stamp = go.header.stamp
+            node._on_command(robot, cmd)
+
+        answer(0, math.nan, 0.1)  # not an answer: robot 0 is still awaited
+        answer(1, 0.1, 0.1)
+        assert not [msg for t, msg in sent if t == "/sim/cycle"]
+        answer(0, 5.0, -5.0)  # clipped, and the cycle steps
+        ticks = [msg for t, msg in sent if t == "/sim/cycle"]
+        assert len(ticks) == 1 and list(ticks[0].left) == [limit, 0.1] and list(ticks[0].right) == [-limit, 0.1]
+        assert list(ticks[0].clamped_commands) == [1, 0] and list(ticks[0].rejected_commands) == [1, 0]
+    finally:
+        node.destroy_node()

@@ -23,6 +23,10 @@ def test_result_message_has_every_robot_with_minus_one_for_no_event():
     rows = [(r.robot_id, r.failed, r.failure_time, r.reached_goal, r.goal_time, r.path_length) for r in result.robots]
     assert rows == [(0, False, -1.0, True, 10.0, 3.0), (1, True, 4.0, False, -1.0, 1.0),
                     (2, False, -1.0, True, 12.5, 3.5)]
+    assert [(r.clamped_commands, r.rejected_commands) for r in result.robots] == [(0, 0)] * 3
+    counted = RunTrial.Result()
+    fill_result(counted, OUTCOME, clamped=[3, 0, 1], rejected=[0, 2, 0])
+    assert [(r.clamped_commands, r.rejected_commands) for r in counted.robots] == [(3, 0), (0, 2), (1, 0)]
 
 
 def test_summary_keys_in_order_and_nulls_for_no_event(tmp_path):
@@ -31,9 +35,12 @@ def test_summary_keys_in_order_and_nulls_for_no_event(tmp_path):
     summary = trial_summary("tiny", spec, params, OUTCOME, cycles=125, wall=2.5, message="")
     assert list(summary) == ["world", "seed", "theta", "theta_changes", "timeout", "params_source", "params",
                              "T", "D", "I", "C", "completed", "failures", "cycles", "wall_s", "realtime_factor",
-                             "failed_at", "entered_at", "message"]
+                             "failed_at", "entered_at", "clamped_commands", "rejected_commands", "message"]
     assert summary["realtime_factor"] == 5.0
     assert summary["failed_at"] == [None, 4.0, None] and summary["entered_at"] == [10.0, None, 12.5]
+    assert summary["clamped_commands"] == [0, 0, 0] == summary["rejected_commands"]  # unknown: zeros
+    counted = trial_summary("tiny", spec, params, OUTCOME, 125, 2.5, "", clamped=[3, 0, 1], rejected=[0, 2, 0])
+    assert (counted["clamped_commands"], counted["rejected_commands"]) == ([3, 0, 1], [0, 2, 0])
     assert trial_summary("tiny", spec, params, OUTCOME, 125, 0.0, "")["realtime_factor"] == 0.0
     append_summary(tmp_path, summary)
     append_summary(tmp_path, dict(summary, seed=5))

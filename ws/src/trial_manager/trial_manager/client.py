@@ -10,6 +10,8 @@
         client.set_failure_rate(0.02)                   # of the running trial
 
 Each call waits for its server, sends, and blocks (bounded by ``timeout``) until the answer comes.
+``run_trial`` raises ``GraphLost`` when no ``/trial/status`` (sent >= 1/s) nor feedback came for ``lost_after``
+s; a lost simulator makes the manager abort (its ``sim_timeout``): ``TrialRejected`` with the reason.
 """
 from __future__ import annotations
 
@@ -31,12 +33,19 @@ from std_msgs.msg import String
 
 from flocking_core.ld.params import PARAM_NAMES, LDParams, ParameterError, validate_value
 from flocking_interfaces.action import RunTrial
+from flocking_interfaces.msg import TrialStatus
 from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
 from flocking_ros.adapter import CLIENT, fill_params_msg, parameter_messages, poses_from_pose_array
+
+from .robot_watch import RobotWatch
 
 
 class TrialRejected(ValueError):
     """The trial manager rejected a goal (the message says why) or aborted the trial."""
+
+
+class GraphLost(RuntimeError):
+    """The graph stopped answering during a trial (the message names what disappeared)."""
 
 
 @dataclass(frozen=True)
@@ -76,8 +85,10 @@ class TrialOutcome:
 class TrialClient:
     """A small facade over the trial manager's action and services (its own rclpy context)."""
 
-    def __init__(self, timeout: float = 30.0) -> None:
+    def __init__(self, timeout: float = 30.0, lost_after: float = 5.0) -> None:
         self.timeout = timeout
+        self.lost_after = lost_after  # wall s without /trial/status or feedback during a trial: GraphLost
+        self.heard = 0.0  # time.monotonic() of the last /trial/status or feedback
         self.context = Context()
         # No rclpy signal handlers: the calling script keeps its own Ctrl-C (KeyboardInterrupt).
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
@@ -94,10 +105,15 @@ class TrialClient:
         self.stats: list[str] = []
         self.node.create_subscription(String, "/swarm_sim/stats", self._on_stats, CLIENT)
         self.node.create_subscription(String, "/trial_manager/rejected", self._on_rejected, CLIENT)
+        self.node.create_subscription(TrialStatus, "/trial/status", lambda _: self._hear(), CLIENT)
+        self.watch = RobotWatch(self.node)
 
     # ------------------------------------------------------------------ plumbing
     def _on_stats(self, msg: String) -> None:
         self.stats.append(msg.data)
+
+    def _hear(self) -> None:
+        self.heard = time.monotonic()
 
     def _on_rejected(self, msg: String) -> None:
         self.rejections.append((time.monotonic(), msg.data))
@@ -169,21 +185,48 @@ class TrialClient:
             raise TimeoutError("the trial manager's /run_trial action server is not available")
         sent = time.monotonic()
         self.stats.clear()
-        handle = self._spin_until(self.action.send_goal_async(
-            goal, feedback_callback=(lambda msg: feedback(msg.feedback)) if feedback else None), None)
+        def on_feedback(msg: Any) -> None:
+            self._hear()
+            if feedback:
+                feedback(msg.feedback)
+
+        handle = self._spin_until(self.action.send_goal_async(goal, feedback_callback=on_feedback), None)
         if not handle.accepted:
             raise TrialRejected(f"goal rejected: {self._rejection_since(sent)}")
-        answer = self._spin_until(handle.get_result_async(), wall_timeout)
+        answer = self._await_result(handle.get_result_async(), wall_timeout)
         wall = time.monotonic() - sent
         result = answer.result
         if answer.status != GoalStatus.STATUS_SUCCEEDED:
             raise TrialRejected(f"trial did not finish: {result.message or f'status {answer.status}'}")
         robots = [{"robot_id": r.robot_id, "failed": r.failed, "failure_time": r.failure_time,
-                   "reached_goal": r.reached_goal, "goal_time": r.goal_time, "path_length": r.path_length}
+                   "reached_goal": r.reached_goal, "goal_time": r.goal_time, "path_length": r.path_length,
+                   "clamped_commands": r.clamped_commands, "rejected_commands": r.rejected_commands}
                   for r in result.robots]
         return TrialOutcome(T=result.t, D=result.d, I=result.i, C=result.cost, completed=result.completed,
                             failures=result.failures, robots=robots, bag_path=result.bag_path,
                             message=result.message, wall_s=wall)
+
+    def _await_result(self, future: Any, wall_timeout: float) -> Any:
+        """Spin until the trial's result; GraphLost when the manager went silent for ``lost_after`` s."""
+        self.heard = time.monotonic()
+        deadline = self.heard + wall_timeout
+        while not future.done():
+            now = time.monotonic()
+            if now - self.heard > self.lost_after:
+                raise GraphLost(f"the trial manager stopped answering: no /trial/status for {self.lost_after:.1f} s "
+                                "during the trial")
+            if now > deadline:
+                raise TimeoutError(f"the trial did not end within {wall_timeout:g} wall seconds")
+            self.executor.spin_once(timeout_sec=0.1)
+        return future.result()
+
+    def robot_status(self, wait: float = 1.5) -> dict[int, dict]:
+        """Return the latest RobotStatus of each robot seen (id -> fields), waiting up to ``wait`` s for each."""
+        self.watch.watch(self.robots())
+        deadline = time.monotonic() + wait
+        while self.watch.missing() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+        return {k: dict(v) for k, v in sorted(self.watch.latest.items())}
 
     def _rejection_since(self, sent: float, wait: float = 2.0) -> str:
         """Return the reason of the first rejection not seen before (messages are "<number>: <reason>")."""

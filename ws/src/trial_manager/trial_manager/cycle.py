@@ -7,6 +7,10 @@ then random, each announced on ``/trial/failures``), adds the spread, and answer
 A tick of another trial (stamp not on this trial's grid) is ignored; a repeated tick (our answer
 was lost) is answered again. The simulator watchdog aborts the trial when no tick came for
 ``sim_timeout`` wall seconds. ``feedback_every`` and ``sim_timeout`` are the node's ROS parameters.
+While a trial runs ``heartbeat`` (on a steady timer of the node) keeps ``/trial/status`` going at
+least every ``HEARTBEAT`` wall seconds, also while the simulator is slow or silent, so a client can
+tell a slow trial from a trial manager that is gone. The simulator's per-robot counts of clamped
+and rejected commands are kept from the trial's last tick (``clamped``, ``rejected``).
 """
 from __future__ import annotations
 
@@ -26,6 +30,7 @@ from .errors import TrialError
 from .waiting import SteadyWait
 
 WATCHDOG_PERIOD = 0.2  # s (wall) between two checks of the simulator watchdog
+HEARTBEAT = 0.5  # s (wall): /trial/status at least this often while a trial runs
 
 
 class CycleDriver:
@@ -48,6 +53,9 @@ class CycleDriver:
         self.last_tick = 0.0  # time.perf_counter() of the last tick
         self.last_go: CycleGo | None = None
         self.prev_x = self.prev_y = np.empty(0)
+        self.status_sent = 0.0  # time.perf_counter() of the last /trial/status
+        self.clamped: list[int] = []  # per robot: commands the simulator clipped (the trial's last tick)
+        self.rejected: list[int] = []  # per robot: commands the simulator ignored (not finite)
 
     async def drive(self, book: TrialBook, poses: np.ndarray, start_ns: int, goal_handle: Any) -> float:
         """Run ``book`` from the start poses (n, 3) stamped ``start_ns`` until it ends; its wall time (s).
@@ -56,6 +64,8 @@ class CycleDriver:
         """
         self.prev_x = poses[:, 0].copy()
         self.prev_y = poses[:, 1].copy()
+        self.clamped = [0] * book.n
+        self.rejected = [0] * book.n
         self.done = Future()
         self.book = book
         self.goal_handle = goal_handle
@@ -75,6 +85,7 @@ class CycleDriver:
     def clear(self) -> None:
         """Forget the finished (or aborted) trial."""
         self.book = None
+        self.done = None
         self.injected = []
 
     def inject(self, robot: int, robots: int) -> tuple[bool, str]:
@@ -138,6 +149,9 @@ class CycleDriver:
         self.last_tick = time.perf_counter()
         for robot in msg.stopped:
             book.fail(int(robot))
+        if len(msg.clamped_commands) == book.n and len(msg.rejected_commands) == book.n:
+            self.clamped = [int(c) for c in msg.clamped_commands]
+            self.rejected = [int(c) for c in msg.rejected_commands]
         x = np.frombuffer(msg.x, dtype=np.float64)
         y = np.frombuffer(msg.y, dtype=np.float64)
         before = np.stack([self.prev_x, self.prev_y], axis=1)
@@ -152,17 +166,29 @@ class CycleDriver:
             return
         self._begin(after, stamp, msg.cycle)
 
-    def publish_status(self, book: TrialBook, running: bool) -> None:
-        """Publish ``/trial/status`` of ``book`` and, while it runs, the action's feedback."""
+    def publish_status(self, book: TrialBook, running: bool, feedback: bool = True) -> None:
+        """Publish ``/trial/status`` of ``book`` and, while it runs and ``feedback``, the action's feedback."""
         working = int(book.n - book.failed.sum())
         status = TrialStatus(sim_time=book.step * self.dt, robots_in_goal=int(book.entered.sum()),
                              failures=int(book.failed.sum()), working=working, running=running)
         status.header.stamp = to_stamp(self._stamp(book.step))
         self.status_pub.publish(status)
-        if self.goal_handle is not None and running:
+        self.status_sent = time.perf_counter()
+        if self.goal_handle is not None and running and feedback:
             self.goal_handle.publish_feedback(RunTrial.Feedback(
                 sim_time=status.sim_time, robots_in_goal=status.robots_in_goal, failures=status.failures,
                 working=working))
+
+    def heartbeat(self) -> None:
+        """Publish ``/trial/status`` if none went out for ``HEARTBEAT`` wall s (a trial is running)."""
+        if time.perf_counter() - self.status_sent < HEARTBEAT:
+            return
+        running = self.done is None or not self.done.done()
+        if self.book is not None:
+            self.publish_status(self.book, running=running, feedback=False)
+        else:  # setting the trial up (LD parameters, reposition): nothing scored yet
+            self.status_pub.publish(TrialStatus(running=running))
+            self.status_sent = time.perf_counter()
 
     def _check_sim(self) -> None:
         """Abort the trial when the simulator sent no tick for ``sim_timeout`` wall seconds (the watchdog)."""

@@ -48,13 +48,16 @@ class LdNodeParameters:
 
     async def call(self, service: str, request: Any, robots: int) -> list[Any]:
         """Call one parameter service on robots 0..robots-1 at once; their answers (raises TrialError)."""
-        futures = []
+        clients = []
         for k in range(robots):
             client = self.client(service, k)
             if not await self.wait.service_ready(client):
                 raise TrialError(f"LD node of robot {k} is not available (/robot_{k}/ld_node/{service})")
-            futures.append(client.call_async(request))
-        return [await future for future in futures]
+            clients.append(client)
+        try:
+            return await self.wait.call(clients, request)
+        except TimeoutError as error:
+            raise TrialError(f"an LD node does not answer: {error}") from None
 
     async def set(self, params: LDParams, robots: int) -> None:
         """Set ``params`` on robots 0..robots-1; raises TrialError with the first refusal."""

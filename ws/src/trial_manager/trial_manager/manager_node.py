@@ -15,9 +15,14 @@ Each trial is recorded as a rosbag2 MCAP bag under ``record_dir`` (topics ``/sim
 as one JSON line to ``record_dir/results.jsonl``, with the LD parameters that ran: the goal's
 (``params_source: goal``) or, for a goal without them, those read from the LD nodes (``nodes``;
 ``params`` is None and ``params_by_robot`` lists them when the robots disagree).
+While a trial runs ``/trial/status`` goes out at least once per wall second (a steady heartbeat).
+A trial that this manager never finished (it was killed) is reported by the next one at start-up
+(``trial_manager.interrupted``): a warning, an aborted line in ``results.jsonl`` and the same JSON
+on ``/trial_manager/aborted`` (std_msgs/String, transient local: a late client still reads it).
 """
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -32,18 +37,37 @@ from flocking_core.trial.spec import TrialSpec
 from flocking_core.world.layout import World, load_world
 from flocking_interfaces.action import RunTrial
 from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
-from flocking_ros.adapter import QUIET_PUB, RELIABLE, float_range, int_range, poses_from_pose_array, stamp_ns, text
+from flocking_ros.adapter import (
+    LATCHED,
+    QUIET_PUB,
+    RELIABLE,
+    float_range,
+    int_range,
+    poses_from_pose_array,
+    stamp_ns,
+    text,
+)
 from flocking_ros.spin import run_node
 
 from .cycle import CycleDriver
 from .errors import TrialError
 from .goal import spec_from_goal, with_failure_rate
+from .interrupted import (
+    default_state_dir,
+    interrupted_record,
+    read_marker,
+    remove_marker,
+    state_folder,
+    wall_time,
+    write_marker,
+)
 from .ld_params import LdNodeParameters
 from .record import append_summary, fill_result, trial_summary
 from .recorder import TrialRecorder
 from .waiting import SteadyWait
 
 RECORD_DRAIN = 0.3  # s (wall) to wait after a trial for its last commands and poses to reach the recorder
+HEARTBEAT_PERIOD = 0.25  # s (wall) between two heartbeat checks (status at least every cycle.HEARTBEAT s)
 
 
 class TrialManager(Node):
@@ -57,6 +81,9 @@ class TrialManager(Node):
         self.wait = SteadyWait(self)
         self.cycles = CycleDriver(self, self.dt, self.wait)
         self.reject_pub = self.create_publisher(String, "~/rejected", RELIABLE, event_callbacks=QUIET_PUB)
+        self.aborted_pub = self.create_publisher(String, "~/aborted", LATCHED, event_callbacks=QUIET_PUB)
+        self.marker_dir = state_folder(self.get_parameter("record_dir").value, self.get_parameter("state_dir").value)
+        self._report_interrupted()
         # Clients awaited inside callbacks answer in their own group (the default group is busy then).
         group = ReentrantCallbackGroup()
         self.sim_reposition = self.create_client(Reposition, "/swarm_sim/reposition", callback_group=group)
@@ -85,9 +112,43 @@ class TrialManager(Node):
             "abort a trial when the simulator sends no cycle for this many wall seconds", 0.1, 3600.0))
         self.declare_parameter("feedback_every", 10, int_range(
             "action feedback and status every this many cycles", 1, 100000))
+        self.declare_parameter("state_dir", default_state_dir(), text(
+            "folder of the running-trial marker when record_dir is not set", read_only=True))
+
+    def _report_interrupted(self) -> None:
+        """Report a trial that the previous manager never finished (its marker is still here) as aborted."""
+        marker = read_marker(self.marker_dir)
+        if marker is None:
+            return
+        record = interrupted_record(marker, wall_time())
+        self.get_logger().warning(f"{record['message']}: world {record['world']}, seed {record['seed']}, "
+                                  f"started {record['started_at']}; reported as aborted")
+        if record["record_dir"]:
+            try:
+                append_summary(Path(record["record_dir"]), record)
+            except OSError as error:
+                self.get_logger().error(f"could not record the interrupted trial: {error}")
+        self._unmark()
+        self.aborted_pub.publish(String(data=json.dumps(record)))
+
+    def _unmark(self) -> None:
+        try:
+            remove_marker(self.marker_dir)
+        except OSError as error:
+            self.get_logger().warning(f"could not remove the running-trial marker: {error}")
 
     def _graph_robots(self, world_name: str) -> int:
         return self.robot_count or load_world(world_name).robots
+
+    def _mark_running(self, request: RunTrial.Goal) -> None:
+        """Write the running-trial marker of ``request`` (a warning if the state folder is not writable)."""
+        info = {"world": request.world or self.get_parameter("world").value, "seed": int(request.seed),
+                "theta": float(request.theta), "started_at": wall_time(),
+                "record_dir": self.get_parameter("record_dir").value}
+        try:
+            write_marker(self.marker_dir, info)
+        except OSError as error:
+            self.get_logger().warning(f"no running-trial marker (an interruption will go unreported): {error}")
 
     # ------------------------------------------------------------------ goals and services
     def _on_goal(self, goal: RunTrial.Goal) -> GoalResponse:
@@ -116,7 +177,12 @@ class TrialManager(Node):
             response.success = False
             response.message = "the simulator's /swarm_sim/reposition service is not available"
             return response
-        answer = await self.sim_reposition.call_async(request)
+        try:
+            answer = (await self.wait.call([self.sim_reposition], request, timeout=10.0))[0]
+        except TimeoutError as error:
+            response.success = False
+            response.message = f"the simulator does not answer: {error}"
+            return response
         response.success, response.message, response.poses = answer.success, answer.message, answer.poses
         return response
 
@@ -142,6 +208,8 @@ class TrialManager(Node):
     # ------------------------------------------------------------------ the trial
     async def _execute(self, goal_handle: Any) -> RunTrial.Result:
         result = RunTrial.Result()
+        self._mark_running(goal_handle.request)
+        heartbeat = self.wait.timer(HEARTBEAT_PERIOD, self.cycles.heartbeat)
         try:
             spec, world, name = spec_from_goal(goal_handle.request, self.get_parameter("world").value,
                                                self.robot_count)
@@ -159,7 +227,9 @@ class TrialManager(Node):
             goal_handle.abort()
             return result
         finally:
+            self.destroy_timer(heartbeat)
             self.cycles.clear()
+            self._unmark()
             self.busy = False
         if goal_handle.is_cancel_requested:
             goal_handle.canceled()
@@ -169,7 +239,11 @@ class TrialManager(Node):
 
     async def _start_poses(self, spec: TrialSpec, world: World, name: str) -> tuple[Any, int]:
         """Reposition the simulator's robots for the trial: start poses (n, 3) and their stamp (ns)."""
-        answer = await self.sim_reposition.call_async(Reposition.Request(seed=int(spec.seed), world=name))
+        try:
+            answer = (await self.wait.call([self.sim_reposition], Reposition.Request(seed=int(spec.seed), world=name),
+                                         timeout=10.0))[0]
+        except TimeoutError as error:
+            raise TrialError(f"the simulator does not answer: {error}") from None
         if not answer.success:
             raise TrialError(f"reposition failed: {answer.message}")
         poses = poses_from_pose_array(answer.poses)
@@ -192,11 +266,12 @@ class TrialManager(Node):
         book.mark_start(poses)
         wall = await self.cycles.drive(book, poses, start_ns, goal_handle)
         outcome = book.result()
-        fill_result(result, outcome)
+        clamped, rejected = self.cycles.clamped, self.cycles.rejected
+        fill_result(result, outcome, clamped, rejected)
         if goal_handle.is_cancel_requested:
             result.message = "canceled"
         summary = trial_summary(world.name, spec, record, outcome, book.step, wall, result.message,
-                                self.theta_changes)
+                                self.theta_changes, clamped, rejected)
         self.cycles.publish_status(book, running=False)
         if self.recorder.recording:
             await self.wait.sleep(RECORD_DRAIN)  # the last commands and poses are still on their way

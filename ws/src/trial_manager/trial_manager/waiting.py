@@ -42,3 +42,28 @@ class SteadyWait:
                 return False
             await self.sleep(0.05)
         return True
+
+    async def call(self, clients: list[Any], request: Any, timeout: float = 3.0, attempts: int = 3) -> list[Any]:
+        """Send ``request`` to every service client at once and return their answers, in order.
+
+        A request unanswered after ``timeout`` wall s is sent again: a server that died and came back
+        (a restarted node, before DDS has dropped the dead one) may never answer the first one;
+        nothing here waits forever. Raises TimeoutError naming the first service that left
+        ``attempts`` requests unanswered.
+        """
+        answers: list[Any] = [None] * len(clients)
+        waiting = list(range(len(clients)))
+        for _ in range(attempts):
+            futures = {i: clients[i].call_async(request) for i in waiting}
+            deadline = time.monotonic() + timeout
+            while not all(f.done() for f in futures.values()) and time.monotonic() < deadline:
+                await self.sleep(0.01)
+            for i, future in futures.items():
+                if future.done():
+                    answers[i] = future.result()
+                else:
+                    clients[i].remove_pending_request(future)
+            waiting = [i for i in waiting if not futures[i].done()]
+            if not waiting:
+                return answers
+        raise TimeoutError(f"{clients[waiting[0]].srv_name} did not answer {attempts} requests of {timeout:g} s each")

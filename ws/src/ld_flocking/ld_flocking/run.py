@@ -1,0 +1,115 @@
+"""Run LD nodes until SIGINT, SIGTERM or SIGHUP, then stop every robot's base before exiting.
+
+rclpy's own signal handling would shut the context down first, after which nothing can be
+published; so rclpy is initialised without it (``SignalHandlerOptions.NO``) and Python handlers only
+note the signal. The executor spins in the main thread in slices of ``POLL`` seconds, so a signal is
+seen within one slice; then every node commands zero (``stop``), the commands get up to
+``FLUSH_TIME`` seconds in all to be acknowledged, and the process exits with status 0.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from types import FrameType
+from typing import Any, Callable, Sequence
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
+
+from flocking_ros.security import refuse_security
+from flocking_ros.spin import make_executor
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+POLL = 0.05  # s: longest wait of the executor before it looks for a signal
+FLUSH_TIME = 0.2  # s: at most this long for the zero commands to be acknowledged, in all
+
+
+class StopSignals:
+    """Note SIGINT, SIGTERM and SIGHUP (the first one's name in ``received``) instead of dying of them."""
+
+    def __init__(self) -> None:
+        self.received = ""
+        self._saved: dict[int, Any] = {}
+
+    def install(self) -> None:
+        """Install the handlers (from the main thread), remembering the previous ones."""
+        for signum in STOP_SIGNALS:
+            self._saved[signum] = signal.signal(signum, self._note)
+
+    def restore(self) -> None:
+        """Put the previous handlers back."""
+        for signum, handler in self._saved.items():
+            signal.signal(signum, handler)
+        self._saved.clear()
+
+    def _note(self, signum: int, frame: FrameType | None) -> None:
+        self.received = self.received or signal.Signals(signum).name
+
+
+def parse_ids(options: argparse.Namespace) -> list[int]:
+    """Return the robot ids named by --robot, --ids or --robots/--first; ValueError naming what is wrong."""
+    if options.robot is not None:
+        ids = [options.robot]
+    elif options.ids:
+        try:
+            ids = [int(k) for k in options.ids.split(",")]
+        except ValueError:
+            raise ValueError(f"--ids expects comma-separated integers, got '{options.ids}'") from None
+    else:
+        ids = list(range(options.first, options.first + (options.robots or 1)))
+    if any(k < 0 for k in ids):
+        raise ValueError("robot ids must be non-negative")
+    return ids
+
+
+def run_robots(program: str, ids: Sequence[int], make_node: Callable[[int], Any], executor: str = "single",
+               args: list[str] | None = None) -> int:
+    """Make the node of each robot in ``ids`` with ``make_node`` and spin them until a stop signal.
+
+    A ValueError, OSError or refused parameter while making a node is printed as one line
+    ``<program>: error: ...`` and gives exit status 2, as does ``ROS_SECURITY_ENABLE=true`` with a Fast DDS
+    built without DDS Security; otherwise the exit status is 0.
+    """
+    refuse_security(program)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signals = StopSignals()
+    signals.install()
+    nodes: list[Any] = []
+    try:
+        try:
+            for k in ids:
+                nodes.append(make_node(k))
+        except (ValueError, OSError, ParameterException) as error:  # a bad controller, model or parameter
+            print(f"{program}: error: {error}", file=sys.stderr)
+            return 2
+        spinner = make_executor(executor)
+        for node in nodes:
+            spinner.add_node(node)
+        try:
+            while not signals.received and rclpy.ok():
+                spinner.spin_once(timeout_sec=POLL)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        why = f"stopped by {signals.received}" if signals.received else "shutting down"
+        stop_nodes(nodes, why)
+        return 0
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        signals.restore()
+
+
+def stop_nodes(nodes: Sequence[Any], why: str) -> None:
+    """Command zero on every node's base, then give the commands up to FLUSH_TIME s in all to go out."""
+    if not rclpy.ok():
+        return
+    for node in nodes:
+        node.safety.stop(why)
+    deadline = time.monotonic() + FLUSH_TIME
+    for node in nodes:
+        node.base.flush(deadline - time.monotonic())
