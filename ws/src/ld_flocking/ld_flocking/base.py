@@ -55,10 +55,11 @@ class Base:
 
     def send(self, left: float, right: float, stamp: Time) -> None:
         """Send wheel speeds (m/s) answering the sensing cycle stamped ``stamp``, within the robot's limits."""
-        safe, clamped, rejected = limit_wheels(np.array((left, right)), self.max_wheel_speed)
-        if clamped or rejected:
+        limit = self.max_wheel_speed
+        if not (-limit <= left <= limit and -limit <= right <= limit):  # beyond the limits, or NaN
+            safe, _, _ = limit_wheels(np.array((left, right)), limit)
             self.clamped += 1
-        left, right = float(safe[0]), float(safe[1])
+            left, right = float(safe[0]), float(safe[1])
         self.last = (left, right)
         self.sent += 1
         if self.kind == "twist":

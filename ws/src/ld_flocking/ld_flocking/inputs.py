@@ -34,10 +34,12 @@ class InputError(ValueError):
 
 def _array(values: Any, field: str, non_negative: bool = False) -> np.ndarray:
     """Return a float64[] message field as an array, refusing non-finite (and, if asked, negative) values."""
-    array = np.frombuffer(values, dtype=np.float64) if len(values) else np.zeros(0)
+    if not len(values):
+        return np.zeros(0)
+    array = np.frombuffer(values, dtype=np.float64)
     if not np.isfinite(array).all():
         raise InputError(f"non-finite value in {field}")
-    if non_negative and (array < 0.0).any():
+    if non_negative and min(array) < 0.0:
         raise InputError(f"negative value in {field}")
     return array
 

@@ -73,9 +73,10 @@ COMPANIONS = ("goal_bearing", "ir", "odom")  # the inputs that go with a range_b
 class LDNode(Node):
     """One robot's LD controller; see the module docstring."""
 
-    def __init__(self, robot_id: int, robot_model: str = "moorebot", **kwargs: Any) -> None:
+    def __init__(self, robot_id: int, robot_model: str = "moorebot", report_qos: bool = True, **kwargs: Any) -> None:
         super().__init__("ld_node", namespace=f"/robot_{robot_id}", **kwargs)
         self.robot_id = robot_id
+        self.report_qos = report_qos  # log an incompatible sensing QoS (an event handler: a waitable per node)
         declare_parameters(self, robot_id, robot_model)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.params = LDParams.from_mapping({name: self.get_parameter(name).value for name in PARAM_NAMES}).as_array()
@@ -118,9 +119,10 @@ class LDNode(Node):
     def _subscribe(self) -> None:
         """Subscribe to the sensing (lossy-link QoS) and to failure events (reliable)."""
         qos = sensing_qos(self.max_age)
+        events = (incompatible_qos_events(self.get_logger().error, "range_bearing", self.max_age)
+                  if self.report_qos else QUIET_SUB)
         self.create_subscription(RangeBearingArray, "range_bearing", self._on_range_bearing, qos,
-                                 event_callbacks=incompatible_qos_events(self.get_logger().error,
-                                                                         "range_bearing", self.max_age))
+                                 event_callbacks=events)
         self.create_subscription(GoalBearing, "goal_bearing", self._on_goal, SENSOR, event_callbacks=QUIET_SUB)
         self.create_subscription(IrReadings, "ir", self._on_ir, SENSOR, event_callbacks=QUIET_SUB)
         self.create_subscription(Odometry2D, "odom", self._on_odom, SENSOR, event_callbacks=QUIET_SUB)
@@ -278,11 +280,13 @@ def main(args: list[str] | None = None) -> int:
     except ValueError as error:
         print(f"ld_node: error: {error}", file=sys.stderr)
         return 2
-    # No rosout publisher and no type-description service per robot: fewer entities for the executor.
+    # No rosout publisher, type-description service or QoS event handler per robot when several share
+    # the process: fewer entities for the executor to wait on.
     quiet = [Parameter("start_type_description_service", value=False)]
 
     def make_node(k: int) -> LDNode:
-        return LDNode(k, options.robot_model, enable_rosout=False, parameter_overrides=quiet)
+        return LDNode(k, options.robot_model, report_qos=len(ids) == 1, enable_rosout=False,
+                      parameter_overrides=quiet)
 
     return run_robots("ld_node", ids, make_node, options.executor, argv)
 

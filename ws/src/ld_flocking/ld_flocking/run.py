@@ -2,9 +2,11 @@
 
 rclpy's own signal handling would shut the context down first, after which nothing can be
 published; so rclpy is initialised without it (``SignalHandlerOptions.NO``) and Python handlers only
-note the signal. The executor spins in the main thread in slices of ``POLL`` seconds, so a signal is
-seen within one slice; then every node commands zero (``stop``), the commands get up to
-``FLUSH_TIME`` seconds in all to be acknowledged, and the process exits with status 0.
+note the signal. The executor spins in the main thread, one ready callback at a time and without a
+timeout (rclpy makes a timer for every timed wait, a cost on each of the many waits of a cycle);
+the safety timer (every ``WATCH_PERIOD`` s) wakes it, so a signal is seen within that period; then
+every node commands zero (``stop``), the commands get up to ``FLUSH_TIME`` seconds in all to be
+acknowledged, and the process exits with status 0.
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from types import FrameType
 from typing import Any, Callable, Sequence
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
@@ -23,8 +26,9 @@ from rclpy.signals import SignalHandlerOptions
 from flocking_ros.security import refuse_security
 from flocking_ros.spin import make_executor
 
+from .safety import WATCH_PERIOD
+
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-POLL = 0.05  # s: longest wait of the executor before it looks for a signal
 FLUSH_TIME = 0.2  # s: at most this long for the zero commands to be acknowledged, in all
 
 
@@ -86,12 +90,13 @@ def run_robots(program: str, ids: Sequence[int], make_node: Callable[[int], Any]
         except (ValueError, OSError, ParameterException) as error:  # a bad controller, model or parameter
             print(f"{program}: error: {error}", file=sys.stderr)
             return 2
+        share_watch(nodes)
         spinner = make_executor(executor)
         for node in nodes:
             spinner.add_node(node)
         try:
             while not signals.received and rclpy.ok():
-                spinner.spin_once(timeout_sec=POLL)
+                spinner.spin_once()  # the safety timer wakes it at least every WATCH_PERIOD s
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         why = f"stopped by {signals.received}" if signals.received else "shutting down"
@@ -102,6 +107,21 @@ def run_robots(program: str, ids: Sequence[int], make_node: Callable[[int], Any]
             node.destroy_node()
         rclpy.try_shutdown()
         signals.restore()
+
+
+def share_watch(nodes: Sequence[Any]) -> None:
+    """Give the nodes of one process one safety timer (every timer costs each executor wait) instead of one each."""
+    if len(nodes) < 2:
+        return
+    for node in nodes:
+        node.destroy_timer(node.safety.timer)
+
+    def watch_all() -> None:
+        for node in nodes:
+            node.safety.watch()
+
+    steady = Clock(clock_type=ClockType.STEADY_TIME)
+    nodes[0].safety.timer = nodes[0].create_timer(WATCH_PERIOD, watch_all, clock=steady)
 
 
 def stop_nodes(nodes: Sequence[Any], why: str) -> None:
