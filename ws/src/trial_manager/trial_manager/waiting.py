@@ -8,6 +8,7 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
@@ -20,10 +21,12 @@ class SteadyWait:
     def __init__(self, node: Node) -> None:
         self.node = node
         self.clock = Clock(clock_type=ClockType.STEADY_TIME)
+        # Its own group: a wait inside a callback of the (mutually exclusive) default group must still fire.
+        self.group = ReentrantCallbackGroup()
 
     def timer(self, period: float, callback: Callable[[], None]) -> Timer:
         """Make a timer calling ``callback`` every ``period`` wall seconds (the node's destroy_timer ends it)."""
-        return self.node.create_timer(period, callback, clock=self.clock)
+        return self.node.create_timer(period, callback, clock=self.clock, callback_group=self.group)
 
     async def sleep(self, seconds: float) -> None:
         """Yield to the executor for ``seconds`` wall seconds."""
