@@ -48,7 +48,7 @@ class GraphConfig:
     discovery_server: str = ""  # "LISTEN:PORT": run a Fast DDS discovery server as process "discovery_server"
 
 
-def _ros_args(params: dict[str, Any]) -> list[str]:
+def ros_args(params: dict[str, Any]) -> list[str]:
     """Turn ROS parameters into ``--ros-args -p name:=value ...`` (booleans as true/false, '' for an empty string)."""
     out = ["--ros-args"]
     for name, value in params.items():
@@ -76,11 +76,11 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
 
         commands["discovery_server"] = server_command(*parse_endpoint(config.discovery_server))
     if config.compose:
-        commands["sim_manager"] = [python, "-m", "flock_cli.graph", *_ros_args(dict(sim, **manager))]
+        commands["sim_manager"] = [python, "-m", "flock_cli.graph", *ros_args(dict(sim, **manager))]
     else:
         commands.update({
-            "swarm_sim": [python, "-m", "swarm_sim.sim_node", *_ros_args(sim)],
-            "trial_manager": [python, "-m", "trial_manager.manager_node", *_ros_args(manager)],
+            "swarm_sim": [python, "-m", "swarm_sim.sim_node", *ros_args(sim)],
+            "trial_manager": [python, "-m", "trial_manager.manager_node", *ros_args(manager)],
         })
     if not config.include_ld:
         return commands
@@ -89,9 +89,9 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
     for h in range(hosts if shared else 0):
         ids = ",".join(map(str, shared[h::hosts]))
         commands["ld_nodes" if hosts == 1 else f"ld_nodes_{h}"] = [
-            python, "-m", "ld_flocking.node", "--ids", ids, "--executor", config.executor, *_ros_args(common)]
+            python, "-m", "ld_flocking.node", "--ids", ids, "--executor", config.executor, *ros_args(common)]
     for k in config.solo_robots:
-        commands[f"ld_node_{k}"] = [python, "-m", "ld_flocking.node", "--robot", str(k), *_ros_args(common)]
+        commands[f"ld_node_{k}"] = [python, "-m", "ld_flocking.node", "--robot", str(k), *ros_args(common)]
     return commands
 
 

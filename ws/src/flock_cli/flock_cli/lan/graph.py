@@ -16,9 +16,10 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO
 
 from flock_cli.discovery import DEFAULT_PORT, WRITER_HEARTBEAT_S, client_env, lossy_link_env, server_command
+from flock_cli.graph import ros_args
 from flock_cli.lan.netns import WS, Lan, robot_host
 
 SERVER = "discovery_server"
@@ -39,15 +40,6 @@ class LanGraphConfig:
     server_backup: bool = False  # fast-discovery-server -b (database in a file); restored, it was not found (2.14)
     writer_heartbeat: float = WRITER_HEARTBEAT_S  # s: reliable writers' heartbeat (flock_cli.discovery; 0 = 3 s)
     log_dir: str = ""  # '' = a temporary folder
-
-
-def ros_args(params: dict[str, Any]) -> list[str]:
-    """Turn ROS parameters into ``--ros-args -p name:=value ...`` (booleans as true/false)."""
-    out = ["--ros-args"]
-    for name, value in params.items():
-        text = ("true" if value else "false") if isinstance(value, bool) else (str(value) if value != "" else "''")
-        out += ["-p", f"{name}:={text}"]
-    return out
 
 
 def flock_robot_ready() -> bool:
