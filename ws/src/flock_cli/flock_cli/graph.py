@@ -84,14 +84,17 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
         })
     if not config.include_ld:
         return commands
+    # On the terminal the simulated robots log warnings only (failures, stale sensing): their state
+    # lines (sensing arrived, stopped on shutdown) come ten per trial. Log files keep everything.
+    quiet = [] if config.log_dir else ["--log-level", "warn"]
     shared = [k for k in range(robots) if k not in config.solo_robots]
     hosts = max(1, min(config.ld_processes, len(shared)))
     for h in range(hosts if shared else 0):
         ids = ",".join(map(str, shared[h::hosts]))
         commands["ld_nodes" if hosts == 1 else f"ld_nodes_{h}"] = [
-            python, "-m", "ld_flocking.node", "--ids", ids, "--executor", config.executor, *ros_args(common)]
+            python, "-m", "ld_flocking.node", "--ids", ids, "--executor", config.executor, *ros_args(common), *quiet]
     for k in config.solo_robots:
-        commands[f"ld_node_{k}"] = [python, "-m", "ld_flocking.node", "--robot", str(k), *ros_args(common)]
+        commands[f"ld_node_{k}"] = [python, "-m", "ld_flocking.node", "--robot", str(k), *ros_args(common), *quiet]
     return commands
 
 
