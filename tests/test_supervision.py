@@ -19,8 +19,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 from flock_cli.supervisor import RestartPolicy, Supervisor
 
 TINY = str(Path(__file__).parent / "fixtures" / "tiny5.yaml")
@@ -136,10 +134,6 @@ def _trial_started(record: Path) -> bool:
 
 
 def test_run_trial_fails_clearly_when_the_trial_manager_dies(ros_env_factory, tmp_path):
-    from trial_manager import client
-
-    if not hasattr(client, "GraphLost"):
-        pytest.skip("trial_manager.client.GraphLost is not there yet")
     record = tmp_path / "rec"
     with ros_env_factory(12):
         proc = _flock("run-trial", "--world", TINY, "--mode", "realtime", "--bring-up", "--find-timeout", "1",

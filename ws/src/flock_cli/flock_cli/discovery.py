@@ -102,9 +102,14 @@ def server_program() -> str:
 
 def server_profile() -> str:
     """Write the server's XML profile (lease ``SERVER_LEASE_S``) to the temporary folder; return its path."""
-    path = Path(tempfile.gettempdir()) / f"flock_discovery_server_lease{SERVER_LEASE_S}.xml"
-    if not path.exists() or path.read_text(encoding="utf-8") != SERVER_PROFILE:
-        path.write_text(SERVER_PROFILE, encoding="utf-8")
+    return profile_file(f"flock_discovery_server_lease{SERVER_LEASE_S}.xml", SERVER_PROFILE)
+
+
+def profile_file(name: str, text: str) -> str:
+    """Write a Fast DDS XML profile ``text`` as ``name`` in the temporary folder (unless it is there); its path."""
+    path = Path(tempfile.gettempdir()) / name
+    if not path.exists() or path.read_text(encoding="utf-8") != text:
+        path.write_text(text, encoding="utf-8")
     return str(path)
 
 
@@ -138,8 +143,5 @@ def lossy_link_env(heartbeat: float = WRITER_HEARTBEAT_S) -> dict[str, str]:
         return {}
     if not 0.001 <= heartbeat <= 10.0:
         raise ValueError(f"writer heartbeat must be in [0.001, 10] s (or 0 for Fast DDS's default), got {heartbeat}")
-    text = writer_profile(heartbeat)
-    path = Path(tempfile.gettempdir()) / f"flock_writer_heartbeat_{int(round(heartbeat * 1e6))}us.xml"
-    if not path.exists() or path.read_text(encoding="utf-8") != text:
-        path.write_text(text, encoding="utf-8")
-    return {"FASTRTPS_DEFAULT_PROFILES_FILE": str(path)}
+    name = f"flock_writer_heartbeat_{int(round(heartbeat * 1e6))}us.xml"
+    return {"FASTRTPS_DEFAULT_PROFILES_FILE": profile_file(name, writer_profile(heartbeat))}

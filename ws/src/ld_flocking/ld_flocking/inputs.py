@@ -14,7 +14,6 @@ message, and range_bearing alone paces a robot's cycle.
 from __future__ import annotations
 
 import math
-import time
 from typing import Any, Callable
 
 import numpy as np
@@ -24,8 +23,9 @@ from rclpy.qos import HistoryPolicy, QoSPolicyKind, QoSProfile
 
 from flocking_interfaces.msg import GoalBearing, IrReadings, Odometry2D, RangeBearingArray
 from flocking_ros.adapter import SENSOR
+from flocking_ros.throttle import LOG_PERIOD, RateLimitedLog
 
-REFUSAL_LOG_PERIOD = 5.0  # s (steady clock): at most one line about refused inputs per period and node
+REFUSAL_LOG_PERIOD = LOG_PERIOD  # s (steady clock): at most one line about refused inputs per period and node
 
 
 class InputError(ValueError):
@@ -92,27 +92,6 @@ def parse_ir(msg: IrReadings, sensors: int) -> np.ndarray:
 def parse_odom(msg: Odometry2D) -> tuple[float, float, float]:
     """Return the odometry pose (x m, y m, heading rad) of an Odometry2D; InputError if it is unfit."""
     return _finite(msg.x, "x"), _finite(msg.y, "y"), _finite(msg.heading, "heading")
-
-
-class RateLimitedLog:
-    """Pass lines to ``log`` at most once per ``period`` (steady) seconds; count what was held back."""
-
-    def __init__(self, log: Callable[[str], None], period: float = REFUSAL_LOG_PERIOD) -> None:
-        self.log = log
-        self.period = period
-        self._last_line = -math.inf  # time.monotonic() of the last line
-        self._held = 0  # lines held back since then
-
-    def emit(self, line: str) -> None:
-        """Log ``line`` (with the number held back since the last one) unless a line went out within a period."""
-        now = time.monotonic()
-        if now - self._last_line < self.period:
-            self._held += 1
-            return
-        more = f" ({self._held} more like it since the last report)" if self._held else ""
-        self.log(line + more)
-        self._last_line = now
-        self._held = 0
 
 
 class RefusalLog(RateLimitedLog):

@@ -50,11 +50,11 @@ from flocking_core.ld.robot import load_robot
 from flocking_interfaces.msg import FailureEvent, GoalBearing, IrReadings, Odometry2D, RangeBearingArray
 from flocking_ros.adapter import QUIET_SUB, RELIABLE, SENSOR, stamp_ns
 from flocking_ros.spin import EXECUTORS
+from flocking_ros.throttle import RateLimitedLog
 
 from .base import Base, base_kind
 from .inputs import (
     InputError,
-    RateLimitedLog,
     RefusalLog,
     incompatible_qos_events,
     parse_goal,

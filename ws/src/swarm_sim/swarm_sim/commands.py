@@ -17,14 +17,14 @@ the bad value is logged at most once per ``WARN_PERIOD`` wall seconds (with the 
 """
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
 
 from flocking_core.ld.actuation import limit_wheels, twist_to_wheels
+from flocking_ros.throttle import LOG_PERIOD, RateLimitedLog
 
-WARN_PERIOD = 5.0  # s (wall): at most one warning line about bad commands per period
+WARN_PERIOD = LOG_PERIOD  # s (wall): at most one warning line about bad commands per period
 
 
 class CommandGate:
@@ -33,11 +33,9 @@ class CommandGate:
     def __init__(self, robots: int, robot_model: Any, logger: Any) -> None:
         self.max_wheel_speed = float(robot_model.max_wheel_speed)  # m/s
         self.wheel_base = float(robot_model.wheel_base)  # m
-        self.logger = logger
+        self.warnings = RateLimitedLog(logger.warning, WARN_PERIOD)
         self.clamped = np.zeros(robots, dtype=np.uint32)
         self.rejected = np.zeros(robots, dtype=np.uint32)
-        self.warned_at = -np.inf  # time.monotonic() of the last warning
-        self.held_back = 0  # warnings not logged since the last one
 
     def start_trial(self) -> None:
         """Reset the counts: they are per trial."""
@@ -49,11 +47,11 @@ class CommandGate:
         safe, clamped, rejected = limit_wheels(np.array([left, right], dtype=np.float64), self.max_wheel_speed)
         if rejected:
             self.rejected[robot] += 1
-            self._warn(f"robot {robot}: wheel command ({left}, {right}) m/s is not finite: ignored")
+            self.warnings.emit(f"robot {robot}: wheel command ({left}, {right}) m/s is not finite: ignored")
             return None
         if clamped:
             self.clamped[robot] += 1
-            self._warn(f"robot {robot}: wheel command ({left}, {right}) m/s exceeds the limit "
+            self.warnings.emit(f"robot {robot}: wheel command ({left}, {right}) m/s exceeds the limit "
                        f"{self.max_wheel_speed} m/s: clipped")
         return safe
 
@@ -61,18 +59,8 @@ class CommandGate:
         """Return the wheel speeds (2,) m/s for ``robot``'s twist (m/s, rad/s), or None to ignore it."""
         if not (np.isfinite(linear) and np.isfinite(angular)):
             self.rejected[robot] += 1
-            self._warn(f"robot {robot}: twist command (linear {linear} m/s, angular {angular} rad/s) "
+            self.warnings.emit(f"robot {robot}: twist command (linear {linear} m/s, angular {angular} rad/s) "
                        "is not finite: ignored")
             return None
         left, right = twist_to_wheels(linear, angular, self.wheel_base)
         return self.wheels(robot, float(left), float(right))
-
-    def _warn(self, line: str) -> None:
-        now = time.monotonic()
-        if now - self.warned_at < WARN_PERIOD:
-            self.held_back += 1
-            return
-        more = f" ({self.held_back} more bad commands since the last warning)" if self.held_back else ""
-        self.logger.warning(line + more)
-        self.warned_at = now
-        self.held_back = 0
