@@ -17,7 +17,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / "ws" / "src"
 OUR_PACKAGES = ("flocking_core", "flocking_interfaces", "flocking_ros", "ld_flocking", "swarm_sim",
-                "trial_manager", "overhead_tracker", "flock_cli")
+                "trial_manager", "overhead_tracker", "lab_view", "flock_cli")
 MAX_MODULE_LINES = 300
 MAX_FUNCTION_LINES = 60
 
@@ -30,10 +30,11 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("flocking_core.physics",)),
     ("base", ("flocking_core.vision",)),
     ("base", ("flocking_core.trial",)),
+    ("base", ("flocking_core.lab",)),
     ("base", ("flocking_core.optimize",)),
     ("base", ("flocking_interfaces",)),
     ("base", ("flocking_ros",)),
-    ("peers", ("ld_flocking", "swarm_sim", "trial_manager", "overhead_tracker")),
+    ("peers", ("ld_flocking", "swarm_sim", "trial_manager", "overhead_tracker", "lab_view")),
     ("base", ("flock_cli",)),
 )
 # The robot side runs on the robot: of flocking_core it may use only these units.

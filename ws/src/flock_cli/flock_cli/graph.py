@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from flock_cli.discovery import SERVER_RESTART_DELAY_S
+from flock_cli.lab_graph import lab_commands
 from flock_cli.supervisor import RestartPolicy, Supervisor
 
 
@@ -46,6 +47,10 @@ class GraphConfig:
     ld_env: dict[str, str] | None = None  # the LD processes' instead of ``env`` (None = ``env``)
     include_ld: bool = True  # False: no LD nodes (they run on the robots, ``flock lab``)
     discovery_server: str = ""  # "LISTEN:PORT": run a Fast DDS discovery server as process "discovery_server"
+    sensing: str = "sim"  # sim (the simulator emulates sensing) or tracker (camera -> tracker, flock_cli.lab_graph)
+    reposition: str = "teleport"  # teleport (the simulator places robots) or drive (the trial manager drives them)
+    camera: dict[str, Any] = field(default_factory=dict)  # more ROS parameters of the synthetic camera (tracker)
+    foxglove_port: int = -1  # >= 0: run the live view (lab_view) with a Foxglove server on this port (0 = any)
 
 
 def ros_args(params: dict[str, Any]) -> list[str]:
@@ -68,8 +73,11 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
     python = sys.executable
     common = {"use_sim_time": True}
     sim = dict(common, world=config.world, robots=robots, backend=config.backend, mode=config.mode, dt=config.dt,
-               watchdog_timeout=config.watchdog_timeout, **config.extra_sim)
-    manager = dict(common, world=config.world, robots=robots, dt=config.dt, record_dir=config.record_dir)
+               watchdog_timeout=config.watchdog_timeout, sensing=config.sensing, **config.extra_sim)
+    if config.sensing == "tracker" and config.mode == "realtime":
+        sim.setdefault("clock_period", 0.0)  # /clock every cycle: the camera's frames fall on the cycles
+    manager = dict(common, world=config.world, robots=robots, dt=config.dt, record_dir=config.record_dir,
+                   reposition=config.reposition)
     commands: dict[str, list[str]] = {}
     if config.discovery_server:
         from flock_cli.discovery import parse_endpoint, server_command
@@ -82,6 +90,7 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
             "swarm_sim": [python, "-m", "swarm_sim.sim_node", *ros_args(sim)],
             "trial_manager": [python, "-m", "trial_manager.manager_node", *ros_args(manager)],
         })
+    commands.update(lab_commands(config, robots, sim))
     if not config.include_ld:
         return commands
     # On the terminal the simulated robots log warnings only (failures, stale sensing): their state

@@ -31,7 +31,6 @@ from flock_cli.graph_cli import supervise
 from flock_cli.options import FORMATTER, add_graph_options, check_world, graph_config
 from flock_cli.signals import Terminated
 
-SENSING = ("sim",)  # the overhead tracker as the lab's sensing source comes with the real arena
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,7 +40,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                          description="Start a Fast DDS discovery server, the simulator in real time and the trial "
                          "manager, supervised, and print what each robot must run; stay up until interrupted.")
     lab.add_argument("--world", default="obs1", metavar="NAME|PATH")
-    lab.add_argument("--sensing", default="sim", choices=SENSING, help="the sensing source")
     lab.add_argument("--discovery", default="server", choices=DISCOVERY_MODES,
                      help="server: a Fast DDS discovery server here; static: --peers; multicast: the DDS default")
     lab.add_argument("--listen", default="0.0.0.0", metavar="IP", help="address the discovery server listens on")

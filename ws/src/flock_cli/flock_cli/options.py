@@ -86,6 +86,14 @@ def add_graph_options(parser: argparse.ArgumentParser) -> None:
                         help="executor of the LD nodes' processes")
     parser.add_argument("--ld-processes", type=int, default=1, help="processes sharing the LD nodes")
     parser.add_argument("--compose", action="store_true", help="simulator and trial manager in one process")
+    parser.add_argument("--sensing", default="sim", choices=("sim", "tracker"),
+                        help="who emulates the robots' sensing and the poses trials are scored from: sim (the "
+                        "simulator, ground truth) or tracker (a synthetic overhead camera and the tracker)")
+    parser.add_argument("--reposition", default="teleport", choices=("teleport", "drive"),
+                        help="how robots get to a trial's start poses: teleport (simulator only) or drive (the trial "
+                        "manager drives them on the tracked poses; needs --sensing tracker --mode realtime)")
+    parser.add_argument("--foxglove", type=int, nargs="?", const=8765, default=-1, metavar="PORT",
+                        help="run the live view with a Foxglove WebSocket server on PORT (default 8765; 0 = any free)")
 
 
 def graph_config(args: argparse.Namespace, world: str, record_dir: str = "") -> GraphConfig:
@@ -100,6 +108,12 @@ def graph_config(args: argparse.Namespace, world: str, record_dir: str = "") -> 
         raise ValueError(f"--watchdog must be in [0.01, 600] s, got {args.watchdog}")
     if not 1 <= args.ld_processes <= 64:
         raise ValueError(f"--ld-processes must be in [1, 64], got {args.ld_processes}")
+    if args.reposition == "drive" and (args.sensing != "tracker" or args.mode != "realtime"):
+        raise ValueError("--reposition drive needs --sensing tracker --mode realtime: the robots are driven on the "
+                         "tracked poses of a world that keeps moving between trials")
+    if args.foxglove > 65535:
+        raise ValueError(f"--foxglove: port must be in [0, 65535], got {args.foxglove}")
     return GraphConfig(robots=args.robots, world=world, backend=args.backend, mode=args.mode, dt=args.dt,
                        watchdog_timeout=args.watchdog, record_dir=record_dir, executor=args.executor,
-                       ld_processes=args.ld_processes, compose=args.compose)
+                       ld_processes=args.ld_processes, compose=args.compose, sensing=args.sensing,
+                       reposition=args.reposition, foxglove_port=args.foxglove)

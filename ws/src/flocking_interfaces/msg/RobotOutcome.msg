@@ -6,6 +6,8 @@ uint32 robot_id
 bool failed
 # Simulated time of the failure since trial start (s); -1 if it never failed.
 float64 failure_time
+# Why it failed: random, injected, watchdog (the simulator's), lost (by the pose source); "" if it never failed.
+string failure_cause
 # True if the robot entered the goal area B.
 bool reached_goal
 # Simulated time at which it first entered B (s); -1 if never.

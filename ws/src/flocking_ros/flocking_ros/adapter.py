@@ -31,12 +31,25 @@ SENSOR = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=Reliab
 # frame or two works through a short queue instead of losing them; what SENSOR was before).
 FRAMES = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
                     durability=DurabilityPolicy.VOLATILE)
+# Camera frames where both ends can afford repairs (the synthetic camera and the tracker on one machine):
+# a frame of 6 MB goes out in ~100 UDP fragments, and best effort loses the whole frame with any one of them.
+FRAMES_RELIABLE = QoSProfile(depth=2, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
 SENSING_DEADLINE = 0.25  # s: the deadline a sensing publisher offers by default (<= an LD node's max_sensing_age)
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)  # commands, ticks, events
 RECORDER = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)  # taps of a recorder: never drop
 CLIENT = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # a script's subscriptions
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_DEPTH = 10  # /clock publisher depth (reliable, as rclpy's time source subscribes)
+
+# ---------------------------------------------------------------------------- the two sensing sources' contract
+# The poses the trial manager scores from (geometry_msgs/PoseArray, frame "world", robot k = pose k, a
+# row of NaN = robot not seen), one message per sensing cycle stamped like that cycle's sensing: the
+# simulator publishes them from ground truth (sensing "sim"), the tracker from camera frames ("tracker").
+ROBOT_POSES = "/robot_poses"
+# The trial manager's per-cycle go (flocking_interfaces/CycleGo): failures decided, the cycle may sense.
+CYCLE_GO = "/sim/go"
+SENSING_SOURCES = ("sim", "tracker")
 
 
 def sensor_qos(deadline_s: float | None) -> QoSProfile:

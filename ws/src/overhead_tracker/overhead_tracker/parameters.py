@@ -1,6 +1,7 @@
 """The tracker node's ROS parameters (descriptions and ranges) and the tracker configuration they give."""
 from __future__ import annotations
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from flocking_core.vision.track import HEADING_SOURCES, TrackerConfig
@@ -30,6 +31,13 @@ def declare_parameters(node: Node) -> None:
         read_only=True))
     node.declare_parameter("reinit_jump", 0.2, float_range("jump (m) in init_topic's poses that means a new trial",
                                                            0.0, 100.0, read_only=True))
+    node.declare_parameter("reliable_frames", False, ParameterDescriptor(description=(
+        "subscribe to the frames reliable (only a reliable camera publisher then matches; every frame arrives "
+        "whole) instead of best effort (matches any camera driver; a frame that loses a fragment is lost)"),
+        read_only=True))
+    node.declare_parameter("sensing_gate", "go", text(
+        "go: a frame's sensing goes out when the trial manager's /sim/go for its stamp comes (trials only); "
+        "always: every tracked frame (no trial manager)", read_only=True))
     node.declare_parameter("camera_timeout", 1.0, float_range("no frame for this long (s) is a diagnostics error",
                                                               0.01, 600.0))
     node.declare_parameter("gate_m", 0.15, float_range("assignment gate (m)", 0.001, 10.0, read_only=True))

@@ -7,14 +7,16 @@ homography, see ``flocking_core.vision.camera``) is required: without one, or wi
 camera_info of another size, every frame is refused (log, diagnostics) and nothing is published.
 
 Per frame (``overhead_tracker.pipeline``): detection, world coordinates, tracking, then
-``/tracker/poses`` (PoseArray, world frame, robot k = pose k; a LOST robot's pose is NaN),
-``/tracker/tracks`` (std_msgs/String JSON: stamp_ns, cycle, state per robot 0 TRACKED 1 COASTING 2 LOST,
+``/robot_poses`` (PoseArray, world frame, robot k = pose k; a LOST robot's pose is NaN: the poses the
+trial manager scores from, ``flocking_ros.adapter.ROBOT_POSES``), ``/tracker/tracks`` (std_msgs/String JSON: stamp_ns, cycle, state per robot 0 TRACKED 1 COASTING 2 LOST,
 age_s, detections, extra), the sensing of every TRACKED robot through
 ``flocking_ros.sensing_io.SensingPublisher`` (the simulator's topics and messages, stamped with the
 frame's capture stamp; IR cast from the tracked poses by ``flocking_core.world.sensing.IrCaster``),
 ``/tracker/image_annotated`` (only while someone subscribes) and, once a second, ``/diagnostics``.
 A robot that is not TRACKED gets no sensing, so its LD node runs no new cycle and commands nothing
-new (stopping a robot whose commands went stale is the robot side's job).
+new (stopping a robot whose commands went stale is the robot side's job). With ``sensing_gate`` =
+``go`` (default) a frame's sensing waits for the trial manager's ``/sim/go`` of its stamp and carries
+its cycle (``overhead_tracker.release``): robots get sensing only while a trial runs.
 
 Start poses: a PoseArray on ``init_topic`` (the simulator's ``/sim/poses``) initialises the tracks
 when there are none yet, or when some robot's pose jumped by more than ``reinit_jump`` since the
@@ -46,12 +48,16 @@ from flocking_core.vision.detect import make_detector
 from flocking_core.vision.render import MARKER_MODES
 from flocking_core.world.layout import with_robot_count
 from flocking_core.world.sensing import IrCaster
+from flocking_interfaces.msg import CycleGo
 from flocking_ros.adapter import (
+    CYCLE_GO,
     FRAMES,
+    FRAMES_RELIABLE,
     NS_PER_S,
     QUIET_PUB,
     QUIET_SUB,
     RELIABLE,
+    ROBOT_POSES,
     SENSOR,
     fill_pose_array,
     poses_from_pose_array,
@@ -65,6 +71,7 @@ from .annotate import annotate
 from .diagnostics import TrackerStats
 from .parameters import declare_parameters, tracker_config
 from .pipeline import FrameResult, TrackingPipeline, sensing_poses
+from .release import SensingRelease
 
 
 class TrackerNode(Node):
@@ -93,6 +100,7 @@ class TrackerNode(Node):
         self.last_init: np.ndarray | None = None  # the previous init_topic poses
         self.pending_init: np.ndarray | None = None  # start poses, applied at the next frame's time
         self.camera_info_error = ""
+        self.release: SensingRelease[FrameResult] = SensingRelease(str(value("sensing_gate").value))
         self._create_io()
         self.get_logger().info(f"tracking {self.n} robots in {self.world.name}, markers "
                                f"{value('marker_mode').value}, calibration {value('calibration').value or 'none'}")
@@ -108,7 +116,8 @@ class TrackerNode(Node):
 
     def _create_io(self) -> None:
         self.sensing = SensingPublisher(self, self.n, self.robot)
-        self.poses_pub = self.create_publisher(PoseArray, "/tracker/poses", RELIABLE, event_callbacks=QUIET_PUB)
+        self.poses_pub = self.create_publisher(PoseArray, ROBOT_POSES, RELIABLE, event_callbacks=QUIET_PUB)
+        self.create_subscription(CycleGo, CYCLE_GO, self._on_go, RELIABLE, event_callbacks=QUIET_SUB)
         self.tracks_pub = self.create_publisher(String, "/tracker/tracks", RELIABLE, event_callbacks=QUIET_PUB)
         self.image_pub = self.create_publisher(Image, "/tracker/image_annotated", SENSOR, event_callbacks=QUIET_PUB)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE, event_callbacks=QUIET_PUB)
@@ -124,8 +133,9 @@ class TrackerNode(Node):
                 self.get_logger().error(f"cannot open video source '{source}': every read is refused")
             self.create_timer(1.0 / float(self.get_parameter("rate").value), self._on_capture)
         else:
-            self.create_subscription(Image, "/camera/image_raw", self._on_image, FRAMES, event_callbacks=QUIET_SUB)
-            self.create_subscription(CameraInfo, "/camera/camera_info", self._on_camera_info, FRAMES,
+            qos = FRAMES_RELIABLE if self.get_parameter("reliable_frames").value else FRAMES
+            self.create_subscription(Image, "/camera/image_raw", self._on_image, qos, event_callbacks=QUIET_SUB)
+            self.create_subscription(CameraInfo, "/camera/camera_info", self._on_camera_info, qos,
                                      event_callbacks=QUIET_SUB)
         self.pose_array = PoseArray()
         self.pose_array.header.frame_id = "world"
@@ -170,6 +180,12 @@ class TrackerNode(Node):
             return
         self.pending_init = poses
 
+    def _on_go(self, msg: CycleGo) -> None:
+        stamp = stamp_ns(msg.header.stamp)
+        frame = self.release.go(stamp, int(msg.cycle), bool(msg.stop))
+        if frame is not None:
+            self._send_sensing(frame, stamp, int(msg.cycle))
+
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.reset_requested = True
         response.success = True
@@ -202,18 +218,25 @@ class TrackerNode(Node):
             return result
         self.stats.frame(time.monotonic(), "", result.state, result.detections, result.extra)
         self._publish_tracks(result, stamp)
-        sensed = set(np.flatnonzero(result.sensed).tolist())
-        if sensed:
-            poses = sensing_poses(result)
-            ir = self.ir.readings(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
-                                  np.ascontiguousarray(poses[:, 2]))
-            self.sensing.publish(poses, ir, self.world.goal_centre, stamp, self.cycle, only=sensed)
-            self.stats.latency(self.get_clock().now().nanoseconds / NS_PER_S - t)
-            self.cycle += 1
+        cycle = self.release.tracked(stamp, result)
+        if cycle is not None:
+            self._send_sensing(result, stamp, self.cycle if cycle < 0 else cycle)
         if self.calibration is not None and self.image_pub.get_subscription_count():
             drawn = annotate(image, self.calibration, result.poses, result.state, self.robot.radius)
             self.image_pub.publish(image_to_msg(drawn, stamp))
         return result
+
+    def _send_sensing(self, result: FrameResult, stamp: int, cycle: int) -> None:
+        """Publish the sensing of every robot TRACKED in ``result`` (frame stamped ``stamp`` ns) as ``cycle``."""
+        sensed = set(np.flatnonzero(result.sensed).tolist())
+        if not sensed:
+            return
+        poses = sensing_poses(result)
+        ir = self.ir.readings(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
+                              np.ascontiguousarray(poses[:, 2]))
+        self.sensing.publish(poses, ir, self.world.goal_centre, stamp, cycle, only=sensed)
+        self.stats.latency(self.get_clock().now().nanoseconds / NS_PER_S - result.t)
+        self.cycle = cycle + 1
 
     def _publish_tracks(self, result: FrameResult, stamp: int) -> None:
         fill_pose_array(self.pose_array, result.poses, stamp)

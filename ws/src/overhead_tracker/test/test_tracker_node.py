@@ -2,7 +2,7 @@
 
 The test publishes the start poses on ``/sim/poses`` (as the simulator does on a reposition), then
 rendered frames of known poses as Image + CameraInfo, and checks each robot's ``range_bearing`` and
-``odom`` and ``/tracker/poses`` against the ground-truth emulation. Stated accuracy (default camera,
+``odom`` and ``/robot_poses`` against the ground-truth emulation. Stated accuracy (default camera,
 exact calibration, noise 3 grey levels): positions and ranges within 10 mm, headings within 0.1 rad,
 bearings within 0.1 rad, IR within 0.1 m (the marker's heading error dominates both). Bad input (wrong
 encoding, wrong size, black frame) gives no sensing and a diagnostics error, and the node goes on
@@ -50,7 +50,7 @@ class Harness:
 
         params = [Parameter("world", value="obs1"), Parameter("robots", value=ROBOTS),
                   Parameter("calibration", value=str(calibration_path)), Parameter("camera_timeout", value=30.0),
-                  Parameter("source", value=source)]
+                  Parameter("source", value=source), Parameter("sensing_gate", value="always")]
         self.tracker = TrackerNode(context=ctx, parameter_overrides=params)
         self.host = Node("tracker_test", context=ctx)
         self.image_pub = self.host.create_publisher(Image, "/camera/image_raw", SENSOR)
@@ -61,7 +61,7 @@ class Harness:
             self._listen(RangeBearingArray, f"/robot_{k}/range_bearing", SENSOR)
             self._listen(Odometry2D, f"/robot_{k}/odom", SENSOR)
             self._listen(IrReadings, f"/robot_{k}/ir", SENSOR)
-        self._listen(PoseArray, "/tracker/poses", RELIABLE)
+        self._listen(PoseArray, "/robot_poses", RELIABLE)
         self._listen(DiagnosticArray, "/diagnostics", RELIABLE)
         self.executor = SingleThreadedExecutor(context=ctx)
         self.executor.add_node(self.tracker)
@@ -169,7 +169,7 @@ def test_sensing_from_rendered_frames_matches_the_ground_truth_emulation(harness
     assert _deliver(harness, frame, stamp)
     assert harness.spin_until(lambda: all(harness.stamp_of(f"/robot_{k}/range_bearing") >= stamp
                                           and harness.stamp_of(f"/robot_{k}/ir") >= stamp
-                                          for k in range(ROBOTS)) and harness.stamp_of("/tracker/poses") >= stamp)
+                                          for k in range(ROBOTS)) and harness.stamp_of("/robot_poses") >= stamp)
     expected = emulate_range_bearing(moved, SENSOR_RANGE, world.goal_centre)
     for k in range(ROBOTS):
         rb = harness.got[f"/robot_{k}/range_bearing"]
@@ -181,7 +181,7 @@ def test_sensing_from_rendered_frames_matches_the_ground_truth_emulation(harness
         odom = harness.got[f"/robot_{k}/odom"]
         assert np.hypot(odom.x - moved[k, 0], odom.y - moved[k, 1]) < POS_TOL
         assert abs(np.angle(np.exp(1j * (odom.heading - moved[k, 2])))) < HEADING_TOL
-    tracked = harness.got["/tracker/poses"].poses
+    tracked = harness.got["/robot_poses"].poses
     assert max(np.hypot(p.position.x - x, p.position.y - y) for p, (x, y, _) in zip(tracked, moved)) < POS_TOL
     ir = IrCaster(world, robot).readings(moved[:, 0].copy(), moved[:, 1].copy(), moved[:, 2].copy())
     got_ir = np.array([harness.got[f"/robot_{k}/ir"].range for k in range(ROBOTS)])

@@ -1,7 +1,9 @@
 """The synthetic overhead camera node ``overhead_camera``: renders the simulator's ground truth as a lab camera.
 
-Subscribes to ``/sim/poses`` (geometry_msgs/PoseArray, world frame, reliable) and, at ``rate`` Hz of
-the node's clock (simulated time when ``use_sim_time``), renders the latest poses with
+Subscribes to ``/sim/poses`` (geometry_msgs/PoseArray, world frame, reliable) and, with ``trigger`` =
+``timer`` (a lab camera, real time), at ``rate`` Hz of the node's clock (simulated time when
+``use_sim_time``) renders the latest poses; with ``trigger`` = ``poses`` (lockstep studies) it renders
+every pose message at once, stamped with the message's stamp (one frame per simulated cycle). It renders with
 ``flocking_core.vision.render.Renderer`` and publishes ``/camera/image_raw`` (sensor_msgs/Image,
 bgr8) and ``/camera/camera_info`` (sensor_msgs/CameraInfo) with the same stamp (the render time),
 both with sensor QoS. Velocities for the motion blur are the differences of the last two pose
@@ -24,6 +26,7 @@ from flocking_core.vision.camera import Calibration, CameraModel, save_calibrati
 from flocking_core.vision.render import MARKER_MODES, Occlusion, RenderConfig, Renderer
 from flocking_core.world.layout import load_world
 from flocking_ros.adapter import (
+    FRAMES_RELIABLE,
     QUIET_PUB,
     QUIET_SUB,
     RELIABLE,
@@ -36,6 +39,8 @@ from flocking_ros.adapter import (
 )
 from flocking_ros.image_io import camera_info_msg, image_to_msg
 from flocking_ros.spin import run_node
+
+TRIGGERS = ("timer", "poses")
 
 
 def declare_camera_parameters(node: Node) -> dict[str, Any]:
@@ -62,6 +67,11 @@ def declare_camera_parameters(node: Node) -> dict[str, Any]:
     declare("occlusion", [0.0], text(
         "occluder [x_min, y_min, x_max, y_max, start_s, end_s] (world m, s of frame time); [0.0] = none", True))
     declare("seed", 0, int_range("seed of the noise and the dropped frames", 0, 2**31 - 1, True))
+    declare("trigger", "timer", text("timer (frames at rate Hz of the node's clock) or poses (a frame of every "
+                                     "/sim/poses message, stamped like it: lockstep)", True))
+    declare("reliable", False, ParameterDescriptor(description=(
+        "publish frames reliable (a tracker subscribing reliable gets every frame whole; a best-effort one still "
+        "matches) instead of best effort keep last 1, the camera-driver convention"), read_only=True))
     declare("frame_id", "overhead_camera", text("frame_id of the image and camera_info", True))
     declare("calibration_out", "", text("write the camera's exact calibration YAML here ('' = no)",
                                                        True))
@@ -103,10 +113,15 @@ class CameraNode(Node):
         self.poses: np.ndarray | None = None
         self.velocities: np.ndarray | None = None
         self._pose_ns = 0
-        self.image_pub = self.create_publisher(Image, "/camera/image_raw", SENSOR, event_callbacks=QUIET_PUB)
-        self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", SENSOR, event_callbacks=QUIET_PUB)
+        qos = FRAMES_RELIABLE if p["reliable"] else SENSOR
+        self.image_pub = self.create_publisher(Image, "/camera/image_raw", qos, event_callbacks=QUIET_PUB)
+        self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", qos, event_callbacks=QUIET_PUB)
         self.create_subscription(PoseArray, "/sim/poses", self._on_poses, RELIABLE, event_callbacks=QUIET_SUB)
-        self.create_timer(1.0 / float(p["rate"]), self._on_timer)
+        self.trigger = str(p["trigger"])
+        if self.trigger not in TRIGGERS:
+            raise ValueError(f"trigger must be one of {', '.join(TRIGGERS)}, got '{self.trigger}'")
+        if self.trigger == "timer":
+            self.create_timer(1.0 / float(p["rate"]), self._on_timer)
 
     def _on_poses(self, msg: PoseArray) -> None:
         """Keep the latest ground-truth poses (n, 3) and their finite-difference velocities (n, 3)."""
@@ -119,12 +134,17 @@ class CameraNode(Node):
         else:
             self.velocities = None
         self.poses, self._pose_ns = poses, ns
+        if self.trigger == "poses":
+            self._render(ns)
 
     def _on_timer(self) -> None:
         """Render and publish one frame of the latest poses (nothing before the first poses arrive)."""
-        if self.poses is None:
-            return
-        ns = self.get_clock().now().nanoseconds
+        if self.poses is not None:
+            self._render(self.get_clock().now().nanoseconds)
+
+    def _render(self, ns: int) -> None:
+        """Render the latest poses as the frame captured at ``ns`` and publish it (unless it is dropped)."""
+        assert self.poses is not None
         image = self.renderer.render(self.poses, self.velocities, frame=self.frame)
         self.frame += 1
         if image is None:

@@ -3,7 +3,9 @@
 Lockstep: after publishing a cycle's inputs wait until every working robot has answered with a
 command stamped for that cycle, then step. A robot still silent ``resend_after`` wall seconds after
 the inputs went out gets its inputs again (once per cycle); one still silent ``watchdog_timeout``
-s after is stopped for good (reported in the next ``SimCycle.stopped``) and the cycle steps.
+s after is stopped for good (reported in the next ``SimCycle.stopped``) and the cycle steps. A command
+stamped for the awaited cycle that comes before the cycle's go (the tracker senses from the frame of
+the step's poses and may be quicker than the go reaches this node) is kept and counts as the answer.
 
 Real time: step every ``dt / time_scale`` wall seconds (``time_scale`` simulated seconds per wall
 second) with the latest command of each robot; a robot whose latest command is older than
@@ -54,6 +56,7 @@ class Lockstep:
         self.pending: set[int] = set()  # working robots whose command for this cycle has not come
         self.published_at = 0.0  # perf_counter (s) of the current cycle's input publication
         self.resent = False  # the current cycle's late inputs were re-sent
+        self.early: dict[int, np.ndarray] = {}  # answers stamped for the awaited cycle, come before its go
 
     @staticmethod
     def timer_period(dt: float, resend_after: float, time_scale: float) -> float:
@@ -67,6 +70,7 @@ class Lockstep:
     def start_trial(self) -> None:
         """Forget the commands awaited in an earlier trial."""
         self.pending.clear()
+        self.early.clear()
 
     def inputs_published(self, published_at: float) -> None:
         """Await the working robots' commands: the cycle's inputs went out at ``published_at`` (perf_counter s)."""
@@ -74,16 +78,26 @@ class Lockstep:
         self.published_at = published_at
         self.resent = False
         self.pending = {i for i in range(sim.n) if not sim.failed[i]}
+        for robot, wheels in self.early.items():
+            if robot in self.pending:
+                sim.wheels[robot] = wheels
+                self.pending.discard(robot)
+        self.early.clear()
         if not self.pending:
             sim.step()
 
     def takes(self, robot: int, stamp: int | None) -> bool:
         """Whether a command stamped ``stamp`` (ns; None: unstamped, a twist) answers the awaited cycle."""
+        if self.sim.waiting_go:  # before the go: only a stamped answer for this very cycle
+            return stamp == self.sim.sim_ns and robot not in self.early
         return robot in self.pending and (stamp is None or stamp == self.sim.sim_ns)
 
     def take(self, robot: int, wheels: np.ndarray) -> None:
         """Take a robot's checked answer ``wheels`` (2,) m/s; the last one awaited steps."""
         sim = self.sim
+        if sim.waiting_go:
+            self.early[robot] = wheels
+            return
         sim.stats.latencies.append(time.perf_counter() - self.published_at)
         sim.wheels[robot] = wheels
         self.pending.discard(robot)

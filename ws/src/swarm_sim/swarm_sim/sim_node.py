@@ -1,8 +1,9 @@
 """``swarm_sim`` node: one world, one physics backend, and the overhead tracker's emulated sensing.
 
-Publishes ``/clock``, per robot ``/robot_<k>/{range_bearing, goal_bearing, ir, odom}`` (sensor QoS,
-``flocking_ros.sensing_io``), ground-truth ``/sim/poses`` (PoseArray) and the lockstep tick
-``/sim/cycle``; subscribes to ``/robot_<k>/cmd_wheels`` (or, when the robot model's base is
+Publishes ``/clock``, ground-truth ``/sim/poses`` (PoseArray) and the lockstep tick ``/sim/cycle``
+(``swarm_sim.outputs``) and, with ``sensing`` = ``sim``, per robot
+``/robot_<k>/{range_bearing, goal_bearing, ir, odom}`` (sensor QoS, ``flocking_ros.sensing_io``) and the
+poses the trial manager scores from, ``/robot_poses``; subscribes to ``/robot_<k>/cmd_wheels`` (or, when the robot model's base is
 ``twist``, ``/robot_<k>/cmd_vel``, geometry_msgs/Twist) and to the trial manager's ``/sim/go``;
 serves ``/swarm_sim/reposition``. Every command goes through the actuator limits of
 ``swarm_sim.commands`` (non-finite: ignored; too fast: clipped; both counted in ``SimCycle``).
@@ -13,6 +14,11 @@ One cycle (the order of ``flocking_core.trial.stepper.run_stepped_trial``):
   3. collect the commands of the working robots (lockstep: wait for all of them; real time: take
      the latest at the next wall tick);
   4. step the backend, publish ``/clock``, ``/sim/poses`` and ``/sim/cycle``.
+With ``sensing`` = ``tracker`` the overhead tracker senses instead: step 2 publishes nothing (the
+camera renders the ``/sim/poses`` of each step, the tracker answers the go), a re-send publishes
+``/sim/poses`` again (a new frame), and in real time the world steps continuously from start-up (robots
+placed at the start poses of seed 0), takes every command and ignores failures: a failed robot's LD
+node stops it, as in a lab. Commands of the awaited stamp that come before the cycle's go are kept.
 Watchdog: in lockstep a working robot whose command has not come ``watchdog_timeout`` wall seconds
 after its inputs were published is stopped for good and reported in ``SimCycle.stopped`` (the
 trial goes on); in real time a robot without a command for ``watchdog_timeout`` s gets zero wheels
@@ -20,14 +26,13 @@ trial goes on); in real time a robot without a command for ``watchdog_timeout`` 
 """
 from __future__ import annotations
 
-import array
 import functools
 import sys
 import time
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import PoseArray, Twist
+from geometry_msgs.msg import Twist
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -43,7 +48,6 @@ from flocking_ros.adapter import (
     QUIET_PUB,
     QUIET_SUB,
     RELIABLE,
-    fill_pose_array,
     stamp_ns,
     to_stamp,
 )
@@ -52,7 +56,8 @@ from flocking_ros.spin import run_node
 
 from .clocking import CLOCKINGS, MODES
 from .commands import CommandGate
-from .parameters import check_parameter_changes, declare_parameters
+from .outputs import WorldOutputs
+from .parameters import check_parameter_changes, check_sensing, declare_parameters
 from .stats import RunStats
 
 
@@ -78,6 +83,8 @@ class SimNode(Node):
         self.world = with_robot_count(self.world_arg, self.robot_count)
         self.n = self.world.robots
         self.physics = make_backend(self.backend_name, self.world, self.robot, self.dt)
+        self.sensing_source = check_sensing(str(value("sensing").value))
+        self.continuous = self.sensing_source == "tracker" and self.mode == "realtime"
         self._create_io()
         self._reset_state()
         self.clocking = CLOCKINGS[self.mode](self)
@@ -88,20 +95,22 @@ class SimNode(Node):
         period = self.clocking.timer_period(self.dt, float(value("resend_after").value),
                                             float(value("time_scale").value))
         self.create_timer(period, self._on_timer, clock=self.steady)
+        if self.continuous:
+            self._start_trial(start_poses(self.world, self.robot, 0), 0)
         self.get_logger().info(f"world {self.world.name}, {self.n} robots, backend {self.backend_name}, "
-                               f"{self.mode}, dt {self.dt} s, {self.robot.base} base")
+                               f"{self.mode}{' (continuous)' if self.continuous else ''}, sensing "
+                               f"{self.sensing_source}, dt {self.dt} s, {self.robot.base} base")
 
     # ------------------------------------------------------------------ set-up
     def _create_io(self) -> None:
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_DEPTH, event_callbacks=QUIET_PUB)
-        self.poses_pub = self.create_publisher(PoseArray, "/sim/poses", RELIABLE, event_callbacks=QUIET_PUB)
-        self.cycle_pub = self.create_publisher(SimCycle, "/sim/cycle", RELIABLE, event_callbacks=QUIET_PUB)
+        self.outputs = WorldOutputs(self, scoring=self.sensing_source == "sim")
         self.failure_pub = self.create_publisher(FailureEvent, "/trial/failures", RELIABLE, event_callbacks=QUIET_PUB)
         self.stats_pub = self.create_publisher(String, "~/stats", RELIABLE, event_callbacks=QUIET_PUB)
         self.create_subscription(CycleGo, "/sim/go", self._on_go, RELIABLE, event_callbacks=QUIET_SUB)
         self.create_service(Reposition, "~/reposition", self._on_reposition)
-        self.sensing = SensingPublisher(self, self.n, self.robot,
-                                        deadline=float(self.get_parameter("sensing_deadline").value))
+        self.sensing = SensingPublisher(self, self.n, self.robot, deadline=float(
+            self.get_parameter("sensing_deadline").value)) if self.sensing_source == "sim" else None
         self.gate = CommandGate(self.n, self.robot, self.get_logger())
         twist = self.robot.base == "twist"
         for k in range(self.n):
@@ -111,8 +120,6 @@ class SimNode(Node):
             else:
                 self.create_subscription(WheelSpeeds, f"/robot_{k}/cmd_wheels",
                                          functools.partial(self._on_command, k), RELIABLE, event_callbacks=QUIET_SUB)
-        self.pose_array = PoseArray()
-        self.pose_array.header.frame_id = "world"
 
     def _reset_state(self) -> None:
         self.sim_ns = 0  # simulated time (ns), monotonic across trials
@@ -150,7 +157,7 @@ class SimNode(Node):
         self._start_trial(poses, int(request.seed))
         response.success = True
         response.message = f"{self.n} robots placed in the start area of {self.world.name} (seed {self.seed})"
-        response.poses = self.pose_array
+        response.poses = self.outputs.pose_array
         return response
 
     def _start_trial(self, poses: np.ndarray, seed: int) -> None:
@@ -168,16 +175,17 @@ class SimNode(Node):
         self.sim_ns += self.dt_ns  # a new trial starts one cycle after the last one ended
         self.trial_start_ns = self.sim_ns
         self.running = True
-        self.waiting_go = True
+        self.waiting_go = not self.continuous  # the continuous world steps on, whoever commands
         self.go_wait_since = time.perf_counter()
         self.last_tick = SimCycle(cycle=0)
         self.last_tick.header.stamp = to_stamp(self.sim_ns)
         self.clocking.start_trial()
         self._publish_clock()
-        fill_pose_array(self.pose_array, poses, self.sim_ns)
-        self.poses_pub.publish(self.pose_array)
+        self.outputs.poses(poses, self.sim_ns)
 
     def _on_go(self, msg: CycleGo) -> None:
+        if self.continuous:
+            return  # the lab's floor: failed robots are stopped by their own LD nodes
         if not self.running or not self.clocking.accepts_go(stamp_ns(msg.header.stamp), msg.cycle):
             return  # not running, or stale (an earlier trial or cycle)
         for robot in msg.failed:
@@ -201,6 +209,10 @@ class SimNode(Node):
 
         Returns the perf_counter (s) at which publication began.
         """
+        if self.sensing is None:  # the tracker senses: a re-send is a new frame of the same poses
+            if only:
+                self.outputs.poses(self.physics.poses(), self.sim_ns)
+            return time.perf_counter()
         poses = self.physics.poses()
         ir = self.physics.ir_readings()
         return self.sensing.publish(poses, ir, self.world.goal_centre, self.sim_ns, self.cycle,
@@ -230,26 +242,13 @@ class SimNode(Node):
         now = time.perf_counter()
         if now - self.clock_sent >= self.clock_period:
             self._publish_clock()
-        if self.poses_pub.get_subscription_count():  # ground truth for recorders and viewers only
-            fill_pose_array(self.pose_array, after, self.sim_ns)
-            self.poses_pub.publish(self.pose_array)
-        tick = SimCycle()
-        tick.header.stamp = to_stamp(self.sim_ns)
-        tick.header.frame_id = "world"
-        tick.cycle = self.cycle
-        tick.x = array.array("d", np.ascontiguousarray(after[:, 0]).tobytes())
-        tick.y = array.array("d", np.ascontiguousarray(after[:, 1]).tobytes())
-        tick.heading = array.array("d", np.ascontiguousarray(after[:, 2]).tobytes())
-        tick.stopped = array.array("I", self.stopped)
-        tick.left = array.array("d", np.ascontiguousarray(applied[:, 0]).tobytes())
-        tick.right = array.array("d", np.ascontiguousarray(applied[:, 1]).tobytes())
-        tick.clamped_commands = array.array("I", self.gate.clamped.tobytes())
-        tick.rejected_commands = array.array("I", self.gate.rejected.tobytes())
+        # the tick first: it names the robots the watchdog stopped before the poses end the cycle
+        self.last_tick = self.outputs.tick(self.cycle, self.sim_ns, after, applied, self.stopped, self.gate.clamped,
+                                           self.gate.rejected)
+        self.outputs.poses(after, self.sim_ns)
         self.stopped = []
-        self.waiting_go = True
+        self.waiting_go = not self.continuous
         self.go_wait_since = time.perf_counter()
-        self.last_tick = tick
-        self.cycle_pub.publish(tick)
 
     def watchdog_stop(self, robots: list[int], late: float) -> None:
         """Stop ``robots`` for good (their commands are ``late`` wall s overdue) and announce it."""
@@ -272,7 +271,7 @@ class SimNode(Node):
         resend = float(self.get_parameter("resend_after").value)
         if self.waiting_go and now - self.go_wait_since > resend:
             self.go_wait_since = now  # the tick or its answer was lost (e.g. not yet matched): tick again
-            self.cycle_pub.publish(self.last_tick)
+            self.outputs.resend(self.last_tick)
             return
         self.clocking.on_timer(now, timeout, resend)
 

@@ -229,7 +229,7 @@ def test_killed_simulator_aborts_the_trial_with_the_reason(graph: dict[str, Any]
         timer.start()
         started = time.monotonic()
         try:
-            with pytest.raises(TrialRejected, match="the simulator sent no cycle for 3 s"):
+            with pytest.raises(TrialRejected, match="no poses on /robot_poses for 3 s"):
                 client.run_trial(world=WORLD, seed=5, timeout=60.0, params=LDParams.default())
         finally:
             timer.cancel()

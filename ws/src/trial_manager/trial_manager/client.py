@@ -16,6 +16,7 @@ s; a lost simulator makes the manager abort (its ``sim_timeout``): ``TrialReject
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
@@ -35,7 +36,14 @@ from flocking_core.ld.params import PARAM_NAMES, LDParams, ParameterError, valid
 from flocking_interfaces.action import RunTrial
 from flocking_interfaces.msg import TrialStatus
 from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
-from flocking_ros.adapter import CLIENT, fill_params_msg, parameter_messages, poses_from_pose_array
+from flocking_ros.adapter import (
+    CLIENT,
+    CYCLE_GO,
+    ROBOT_POSES,
+    fill_params_msg,
+    parameter_messages,
+    poses_from_pose_array,
+)
 
 from .robot_watch import RobotWatch
 
@@ -70,6 +78,13 @@ class TrialOutcome:
     bag_path: str = ""
     message: str = ""
     wall_s: float = 0.0
+    pose_source: str = ""  # the node(s) that published the poses it was scored from
+    true_C: float = math.nan  # the same trial scored from the simulator's ground truth (NaN without one)
+    true_T: float = math.nan
+    true_D: float = math.nan
+    true_I: float = math.nan
+    tracking: dict | None = None  # tracking scores against ground truth (id_switches, tracks_lost, ...)
+    reposition: dict | None = None  # how the robots got to their start poses (mode; drive: time, errors)
 
     @property
     def failed_at(self) -> np.ndarray:
@@ -151,7 +166,7 @@ class TrialClient:
         return sorted(ids)
 
     def wait_ready(self, robots: int | None = None, timeout: float | None = None) -> None:
-        """Block until the trial manager, the simulator and ``robots`` LD nodes are up and connected."""
+        """Block until the trial manager, a pose source (simulator or tracker) and ``robots`` LD nodes are connected."""
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
         if not self.action.wait_for_server(timeout_sec=max(0.1, deadline - time.monotonic())):
             raise TimeoutError("the trial manager's /run_trial action server is not available")
@@ -164,8 +179,8 @@ class TrialClient:
                 and self.node.count_publishers(f"/robot_{k}/range_bearing") >= 1
                 and self.node.count_publishers(f"/robot_{k}/cmd_wheels") >= 1
                 and self.node.count_subscribers(f"/robot_{k}/cmd_wheels") >= 1 for k in range(want))
-            simulator = self.node.count_publishers("/sim/cycle") >= 1 and self.node.count_subscribers("/sim/go") >= 1
-            if connected and simulator:
+            source = self.node.count_publishers(ROBOT_POSES) >= 1 and self.node.count_subscribers(CYCLE_GO) >= 1
+            if connected and source:
                 return
             if time.monotonic() > deadline:
                 raise TimeoutError(f"the graph is not complete: LD nodes seen {ids}, want {want}")
@@ -199,12 +214,15 @@ class TrialClient:
         if answer.status != GoalStatus.STATUS_SUCCEEDED:
             raise TrialRejected(f"trial did not finish: {result.message or f'status {answer.status}'}")
         robots = [{"robot_id": r.robot_id, "failed": r.failed, "failure_time": r.failure_time,
-                   "reached_goal": r.reached_goal, "goal_time": r.goal_time, "path_length": r.path_length,
+                   "failure_cause": r.failure_cause, "reached_goal": r.reached_goal, "goal_time": r.goal_time, "path_length": r.path_length,
                    "clamped_commands": r.clamped_commands, "rejected_commands": r.rejected_commands}
                   for r in result.robots]
         return TrialOutcome(T=result.t, D=result.d, I=result.i, C=result.cost, completed=result.completed,
                             failures=result.failures, robots=robots, bag_path=result.bag_path,
-                            message=result.message, wall_s=wall)
+                            message=result.message, wall_s=wall, pose_source=result.pose_source,
+                            true_C=result.true_cost, true_T=result.true_t, true_D=result.true_d, true_I=result.true_i,
+                            tracking=json.loads(result.tracking) if result.tracking else None,
+                            reposition=json.loads(result.reposition) if result.reposition else None)
 
     def _await_result(self, future: Any, wall_timeout: float) -> Any:
         """Spin until the trial's result; GraphLost when the manager went silent for ``lost_after`` s."""

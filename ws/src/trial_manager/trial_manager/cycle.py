@@ -1,79 +1,108 @@
-"""The running trial, driven cycle by cycle by the simulator's ``/sim/cycle`` ticks.
+"""The running trial, driven cycle by cycle by the poses it is scored from (``/robot_poses``).
 
-For every tick of the trial it applies the watchdog's stops, ends the cycle in the core's
-``TrialBook`` (paths, entries into B, the end condition), publishes ``/trial/status`` and the
-action's feedback every ``feedback_every`` cycles, applies the failures of the next cycle (injected,
-then random, each announced on ``/trial/failures``), adds the spread, and answers on ``/sim/go``.
-A tick of another trial (stamp not on this trial's grid) is ignored; a repeated tick (our answer
-was lost) is answered again. The simulator watchdog aborts the trial when no tick came for
-``sim_timeout`` wall seconds. ``feedback_every`` and ``sim_timeout`` are the node's ROS parameters.
-While a trial runs ``heartbeat`` (on a steady timer of the node) keeps ``/trial/status`` going at
-least every ``HEARTBEAT`` wall seconds, also while the simulator is slow or silent, so a client can
-tell a slow trial from a trial manager that is gone. The simulator's per-robot counts of clamped
-and rejected commands are kept from the trial's last tick (``clamped``, ``rejected``).
+Whoever publishes ``/robot_poses`` (the simulator from ground truth, the overhead tracker from camera
+frames) paces the trial: the first message stamped at or after the trial's start is cycle 0, and each
+later one ends a cycle. For every such frame it applies the stops the simulator's watchdog reported
+(``/sim/cycle``), fails a working robot the pose source has not seen for ``lost_timeout`` s (cause
+``lost``; its pose is held where it was last seen), ends the cycle in the core's ``TrialBook`` (paths,
+entries into B, the end condition), publishes ``/trial/status`` and the action's feedback every
+``feedback_every`` cycles, applies the failures of the next cycle (injected, then random, each
+announced on ``/trial/failures``), adds the spread, and answers on ``/sim/go`` (the simulator steps, the
+tracker releases the frame's sensing). A frame's cycle is its stamp's offset from cycle 0 in cycles
+(lockstep: exactly the next one); a frame of a cycle already ended is a repeat (our answer was lost:
+it is answered again) and cycles skipped in real time (a dropped frame) are ended without motion. The
+source watchdog aborts the trial when no new frame came for ``sim_timeout`` wall seconds, naming the
+latest warning on ``/diagnostics`` (a silent camera, for instance). ``feedback_every``, ``sim_timeout``
+and ``lost_timeout`` are the node's ROS parameters. While a trial runs ``heartbeat`` keeps
+``/trial/status`` going at least every ``HEARTBEAT`` wall seconds, so a client can tell a slow trial
+from a trial manager that is gone. With ground truth on ``/sim/poses`` the trial is scored from it too
+(``trial_manager.truth``). The simulator's per-robot counts of clamped and rejected commands are kept
+from the trial's last tick (``clamped``, ``rejected``).
 """
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseArray
 from rclpy.node import Node
 from rclpy.task import Future
 
 from flocking_core.trial.book import TrialBook
 from flocking_interfaces.action import RunTrial
 from flocking_interfaces.msg import CycleGo, FailureEvent, SimCycle, TrialStatus
-from flocking_ros.adapter import QUIET_PUB, QUIET_SUB, RELIABLE, seconds_to_ns, stamp_ns, to_stamp
+from flocking_ros.adapter import (
+    CYCLE_GO,
+    QUIET_PUB,
+    QUIET_SUB,
+    RELIABLE,
+    ROBOT_POSES,
+    poses_from_pose_array,
+    seconds_to_ns,
+    stamp_ns,
+    to_stamp,
+)
+from flocking_ros.throttle import RateLimitedLog
 
 from .errors import TrialError
+from .truth import GroundTruth
 from .waiting import SteadyWait
 
-WATCHDOG_PERIOD = 0.2  # s (wall) between two checks of the simulator watchdog
+WATCHDOG_PERIOD = 0.2  # s (wall) between two checks of the source watchdog
 HEARTBEAT = 0.5  # s (wall): /trial/status at least this often while a trial runs
+
+PoseListener = Callable[[int, np.ndarray], None]  # (stamp ns, poses (n, 3) NaN = not seen)
 
 
 class CycleDriver:
-    """The book of the running trial (None between trials) and its exchange with the simulator."""
+    """The book of the running trial (None between trials) and its exchange with the pose source."""
 
     def __init__(self, node: Node, dt: float, wait: SteadyWait) -> None:
         self.node = node
         self.dt = dt  # s of simulated time per cycle
         self.dt_ns = seconds_to_ns(dt)
         self.wait = wait
-        self.go_pub = node.create_publisher(CycleGo, "/sim/go", RELIABLE, event_callbacks=QUIET_PUB)
+        self.go_pub = node.create_publisher(CycleGo, CYCLE_GO, RELIABLE, event_callbacks=QUIET_PUB)
         self.failure_pub = node.create_publisher(FailureEvent, "/trial/failures", RELIABLE, event_callbacks=QUIET_PUB)
         self.status_pub = node.create_publisher(TrialStatus, "/trial/status", RELIABLE, event_callbacks=QUIET_PUB)
-        node.create_subscription(SimCycle, "/sim/cycle", self._on_cycle, RELIABLE, event_callbacks=QUIET_SUB)
+        node.create_subscription(PoseArray, ROBOT_POSES, self._on_poses, RELIABLE, event_callbacks=QUIET_SUB)
+        node.create_subscription(SimCycle, "/sim/cycle", self._on_sim_cycle, RELIABLE, event_callbacks=QUIET_SUB)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, RELIABLE,
+                                 event_callbacks=QUIET_SUB)
+        self.truth = GroundTruth(node, self.dt_ns)
+        self.bad_poses = RateLimitedLog(node.get_logger().warning)
+        self.listeners: list[PoseListener] = []  # e.g. the driving repositioner: every /robot_poses message
+        self.warning = ""  # the latest /diagnostics warning or error ("name: message")
         self.book: TrialBook | None = None
         self.goal_handle: Any = None
         self.injected: list[int] = []  # robots to fail at the next cycle, in request order
         self.done: Future | None = None  # result: "" when the trial ended, else why it was aborted
-        self.start_ns = 0  # stamp of the start poses (ns of simulated time)
-        self.last_tick = 0.0  # time.perf_counter() of the last tick
+        self.start_ns = 0  # the first frame stamped at or after this is cycle 0 (ns)
+        self.zero_ns = -1  # stamp of cycle 0 (ns); -1 before it came
+        self.last_frame = 0.0  # time.perf_counter() of the last new frame (or of the start)
         self.last_go: CycleGo | None = None
-        self.prev_x = self.prev_y = np.empty(0)
+        self.previous = np.empty((0, 3))  # the poses that ended the last cycle (held where not seen)
+        self.unseen_since = np.empty(0)  # per robot: stamp (s) since it is not seen, NaN when seen
+        self.causes: list[str] = []  # per robot: why it failed ("" = working)
+        self.stops: list[int] = []  # robots the simulator's watchdog stopped, not yet in the book
         self.status_sent = 0.0  # time.perf_counter() of the last /trial/status
         self.clamped: list[int] = []  # per robot: commands the simulator clipped (the trial's last tick)
         self.rejected: list[int] = []  # per robot: commands the simulator ignored (not finite)
 
-    async def drive(self, book: TrialBook, poses: np.ndarray, start_ns: int, goal_handle: Any) -> float:
-        """Run ``book`` from the start poses (n, 3) stamped ``start_ns`` until it ends; its wall time (s).
+    async def drive(self, book: TrialBook, start_ns: int, goal_handle: Any) -> float:
+        """Run ``book`` from the first frame stamped at or after ``start_ns`` until it ends; its wall time (s).
 
-        Raises TrialError when the simulator watchdog aborts the trial.
+        Raises TrialError when the source watchdog aborts the trial.
         """
-        self.prev_x = poses[:, 0].copy()
-        self.prev_y = poses[:, 1].copy()
-        self.clamped = [0] * book.n
-        self.rejected = [0] * book.n
+        self.clamped, self.rejected = [0] * book.n, [0] * book.n
+        self.causes, self.stops = [""] * book.n, []
         self.done = Future()
-        self.book = book
-        self.goal_handle = goal_handle
-        self.start_ns = start_ns
-        wall_start = time.perf_counter()
-        self._begin(poses, start_ns, 0)
-        self.last_tick = time.perf_counter()
-        watchdog = self.wait.timer(WATCHDOG_PERIOD, self._check_sim)
+        self.book, self.goal_handle = book, goal_handle
+        self.start_ns, self.zero_ns = start_ns, -1
+        wall_start = self.last_frame = time.perf_counter()
+        watchdog = self.wait.timer(WATCHDOG_PERIOD, self._check_source)
         try:
             message = await self.done
         finally:
@@ -105,22 +134,30 @@ class CycleDriver:
         return True, f"robot {robot} fails at the next cycle"
 
     def _stamp(self, step: int) -> int:
-        """Return the stamp (ns of simulated time) of cycle ``step`` of the running trial."""
-        return self.start_ns + step * self.dt_ns
+        """Return the nominal stamp (ns) of cycle ``step`` of the running trial."""
+        return self.zero_ns + step * self.dt_ns
+
+    def _fail(self, robot: int, cause: str, stamp: int) -> bool:
+        """Fail ``robot`` in the book now for ``cause``; announce it unless the simulator did."""
+        assert self.book is not None
+        if not self.book.fail(robot):
+            return False
+        self.causes[robot] = cause
+        if cause != "watchdog":
+            self._announce(robot, cause, stamp)
+        return True
 
     def _begin(self, poses: np.ndarray, stamp: int, cycle: int) -> None:
-        """Failures due at this cycle (injected, then random), spread, and /sim/go."""
+        """Failures due at this cycle (injected, then random), spread, and the go."""
         book = self.book
         assert book is not None
-        failed = []
-        for robot in self.injected:
-            if book.fail(robot):
-                failed.append(robot)
-                self._announce(robot, "injected", stamp)
+        failed = [r for r in self.injected if self._fail(r, "injected", stamp)]
         self.injected = []
         for robot in book.begin_cycle(poses):
             failed.append(robot)
+            self.causes[robot] = "random"
             self._announce(robot, "random", stamp)
+        self.truth.begin_cycle(book)
         self._go(stamp, cycle, failed, False)
 
     def _go(self, stamp: int, cycle: int, failed: list[int], stop: bool) -> None:
@@ -134,44 +171,114 @@ class CycleDriver:
         event.header.stamp = to_stamp(stamp)
         self.failure_pub.publish(event)
 
-    def _on_cycle(self, msg: SimCycle) -> None:
+    def _on_sim_cycle(self, msg: SimCycle) -> None:
+        """The simulator's tick: its watchdog's stops and the command counts (the poses end the cycle)."""
         book = self.book
-        if book is None or self.done is None or self.done.done():
+        if book is None or self.zero_ns < 0 or stamp_ns(msg.header.stamp) < self.zero_ns:
             return
-        stamp = stamp_ns(msg.header.stamp)
-        if stamp != self._stamp(msg.cycle):
-            return  # stale: another trial's tick
-        if msg.cycle == book.step and self.last_go is not None:
-            self.go_pub.publish(self.last_go)  # the simulator ticked again: our answer was lost
-            return
-        if msg.cycle != book.step + 1:
-            return
-        self.last_tick = time.perf_counter()
-        for robot in msg.stopped:
-            book.fail(int(robot))
+        self.stops.extend(int(r) for r in msg.stopped if r < book.n)
         if len(msg.clamped_commands) == book.n and len(msg.rejected_commands) == book.n:
             self.clamped = [int(c) for c in msg.clamped_commands]
             self.rejected = [int(c) for c in msg.rejected_commands]
-        x = np.frombuffer(msg.x, dtype=np.float64)
-        y = np.frombuffer(msg.y, dtype=np.float64)
-        before = np.stack([self.prev_x, self.prev_y], axis=1)
-        after = np.stack([x, y], axis=1)
-        finished = book.end_cycle(before, after)
-        self.prev_x, self.prev_y = x, y
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
+            if level >= 1:
+                self.warning = f"{status.name}: {status.message}"
+            elif status.name and self.warning.startswith(f"{status.name}:"):
+                self.warning = ""
+
+    def _on_poses(self, msg: PoseArray) -> None:
+        stamp = stamp_ns(msg.header.stamp)
+        poses = poses_from_pose_array(msg)
+        for listener in self.listeners:
+            listener(stamp, poses)
+        book = self.book
+        if book is None or self.done is None or self.done.done():
+            return
+        if poses.shape != (book.n, 3):
+            self.bad_poses.emit(f"{ROBOT_POSES} has {poses.shape[0]} poses, the trial has {book.n} robots: ignored")
+            return
+        if self.zero_ns < 0:
+            if stamp >= self.start_ns and np.all(np.isfinite(poses)):  # the start: every robot seen
+                self._first_frame(stamp, poses)
+            return
+        cycle = int(round((stamp - self.zero_ns) / self.dt_ns))
+        if cycle <= book.step:
+            if cycle == book.step and self.last_go is not None:
+                self.go_pub.publish(self.last_go)  # the same frame again: our answer was lost
+            return
+        self.last_frame = time.perf_counter()
+        self._end_cycles(cycle, stamp, poses)
+
+    def _first_frame(self, stamp: int, poses: np.ndarray) -> None:
+        """Cycle 0: the trial's start poses (every robot seen)."""
+        assert self.book is not None
+        self.zero_ns = stamp
+        self.last_frame = time.perf_counter()
+        self.unseen_since = np.full(self.book.n, np.nan)
+        self.previous = poses.copy()
+        self.book.mark_start(self.previous)
+        self.truth.start(self.book_copy(), stamp, poses)
+        self._begin(self.previous, stamp, 0)
+
+    def book_copy(self) -> TrialBook | None:
+        """A fresh book of the running trial's world and spec (for the true score)."""
+        book = self.book
+        return None if book is None else TrialBook(book.world, book.spec, book.dt, book.task)
+
+    def _end_cycles(self, cycle: int, stamp: int, poses: np.ndarray) -> None:
+        """End every cycle up to ``cycle`` (the skipped ones without motion) with the frame ``poses``."""
+        book = self.book
+        assert book is not None and self.done is not None
+        while book.step + 1 < cycle:  # cycles without a frame (real time): nobody is seen to move
+            if self._end_one(self._stamp(book.step + 1), self.previous, frame=False):
+                return
+            self._begin(self.previous, self._stamp(book.step), book.step)
+        if self._end_one(stamp, poses, frame=True):
+            return
+        self._begin(self.previous, stamp, cycle)
+
+    def _end_one(self, stamp: int, poses: np.ndarray, frame: bool) -> bool:
+        """End one cycle at ``stamp`` with ``poses`` (NaN = not seen); True when the trial is over (stopped)."""
+        book = self.book
+        assert book is not None and self.done is not None
+        for robot in self.stops:
+            self._fail(robot, "watchdog", stamp)
+        self.stops = []
+        seen = np.all(np.isfinite(poses), axis=1)
+        self._check_lost(seen, stamp)
+        after = np.where(seen[:, None], poses, self.previous)
+        finished = book.end_cycle(self.previous, after)
+        self.truth.end_cycle(stamp, poses, frame)
+        self.previous = after
         if book.step % int(self.node.get_parameter("feedback_every").value) == 0 or finished:
             self.publish_status(book, running=not finished)
         if finished or (self.goal_handle is not None and self.goal_handle.is_cancel_requested):
-            self._go(stamp, msg.cycle, [], True)
+            self._go(stamp, book.step, [], True)
             self.done.set_result("")
-            return
-        self._begin(after, stamp, msg.cycle)
+            return True
+        return False
+
+    def _check_lost(self, seen: np.ndarray, stamp: int) -> None:
+        """Fail each working robot not seen for ``lost_timeout`` s of frame time (cause ``lost``)."""
+        book = self.book
+        assert book is not None
+        t = (stamp - self.zero_ns) / 1e9
+        self.unseen_since = np.where(seen, np.nan, np.where(np.isnan(self.unseen_since), t, self.unseen_since))
+        limit = float(self.node.get_parameter("lost_timeout").value)
+        for robot in np.flatnonzero(~seen & ~book.failed & (t - self.unseen_since >= limit)):
+            self._fail(int(robot), "lost", stamp)
+            self.node.get_logger().warning(f"robot {robot} not seen by the pose source for {limit:g} s: failed "
+                                           "(cause lost) for the rest of the trial")
 
     def publish_status(self, book: TrialBook, running: bool, feedback: bool = True) -> None:
         """Publish ``/trial/status`` of ``book`` and, while it runs and ``feedback``, the action's feedback."""
         working = int(book.n - book.failed.sum())
         status = TrialStatus(sim_time=book.step * self.dt, robots_in_goal=int(book.entered.sum()),
                              failures=int(book.failed.sum()), working=working, running=running)
-        status.header.stamp = to_stamp(self._stamp(book.step))
+        status.header.stamp = to_stamp(max(self._stamp(book.step), 0))
         self.status_pub.publish(status)
         self.status_sent = time.perf_counter()
         if self.goal_handle is not None and running and feedback:
@@ -184,21 +291,24 @@ class CycleDriver:
         if time.perf_counter() - self.status_sent < HEARTBEAT:
             return
         running = self.done is None or not self.done.done()
-        if self.book is not None:
+        if self.book is not None and self.zero_ns >= 0:
             self.publish_status(self.book, running=running, feedback=False)
         else:  # setting the trial up (LD parameters, reposition): nothing scored yet
             self.status_pub.publish(TrialStatus(running=running))
             self.status_sent = time.perf_counter()
 
-    def _check_sim(self) -> None:
-        """Abort the trial when the simulator sent no tick for ``sim_timeout`` wall seconds (the watchdog)."""
+    def _check_source(self) -> None:
+        """Abort the trial when no new frame came for ``sim_timeout`` wall seconds (the watchdog)."""
         if self.done is None or self.done.done() or self.book is None:
             return
         limit = float(self.node.get_parameter("sim_timeout").value)
-        if time.perf_counter() - self.last_tick > limit:
-            self.done.set_result(f"the simulator sent no cycle for {limit:g} s (cycle {self.book.step})")
+        if time.perf_counter() - self.last_frame > limit:
+            where = f"cycle {self.book.step}" if self.zero_ns >= 0 else "before cycle 0"
+            note = f"; latest diagnostics warning: {self.warning}" if self.warning else ""
+            self.done.set_result(f"no poses on {ROBOT_POSES} for {limit:g} s ({where}): the simulator, the tracker "
+                                 f"or the camera stopped{note}")
 
     def stop_sim(self) -> None:
-        """Tell the simulator to stop the running trial (an abort)."""
+        """Tell the simulator (and the tracker) to stop the running trial (an abort)."""
         if self.book is not None:
-            self._go(self._stamp(self.book.step), self.book.step, [], True)
+            self._go(max(self._stamp(self.book.step), self.start_ns), self.book.step, [], True)

@@ -23,6 +23,7 @@ on ``/trial_manager/aborted`` (std_msgs/String, transient local: a late client s
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -34,13 +35,15 @@ from std_msgs.msg import String
 
 from flocking_core.trial.book import TrialBook
 from flocking_core.trial.spec import TrialSpec
-from flocking_core.world.layout import World, load_world
+from flocking_core.world.geometry import start_poses
+from flocking_core.world.layout import World, load_robot, load_world
 from flocking_interfaces.action import RunTrial
 from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
 from flocking_ros.adapter import (
     LATCHED,
     QUIET_PUB,
     RELIABLE,
+    ROBOT_POSES,
     float_range,
     int_range,
     poses_from_pose_array,
@@ -63,10 +66,12 @@ from .interrupted import (
 )
 from .ld_params import LdNodeParameters
 from .record import append_summary, fill_result, trial_summary
+from .truth import TRUTH_KEYS, tracking_json
 from .recorder import TrialRecorder
 from .waiting import SteadyWait
 
 RECORD_DRAIN = 0.3  # s (wall) to wait after a trial for its last commands and poses to reach the recorder
+REPOSITION_MODES = ("teleport", "drive")
 HEARTBEAT_PERIOD = 0.25  # s (wall) between two heartbeat checks (status at least every cycle.HEARTBEAT s)
 
 
@@ -92,6 +97,15 @@ class TrialManager(Node):
         self.create_service(SetFailureRate, "/set_failure_rate", self._on_set_rate)
         robots = self._graph_robots(self.get_parameter("world").value)
         self.ld_nodes = LdNodeParameters(self, group, self.wait, robots)
+        self.reposition_mode = str(self.get_parameter("reposition").value)
+        if self.reposition_mode not in REPOSITION_MODES:
+            raise ValueError(f"reposition must be one of {', '.join(REPOSITION_MODES)}, got '{self.reposition_mode}'")
+        self.driver: Any = None
+        if self.reposition_mode == "drive":  # the planner is loaded only when it is used
+            from .drive import DriveToStart
+
+            self.driver = DriveToStart(self, self.wait, self.cycles, load_robot(self.get_parameter("robot_model").value),
+                                       robots)
         self.action = ActionServer(self, RunTrial, "/run_trial", execute_callback=self._execute,
                                    goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
         self.busy = False  # a goal is accepted and not finished
@@ -110,6 +124,17 @@ class TrialManager(Node):
             "folder for the trials' MCAP bags and results.jsonl ('' = record nothing)", read_only=True))
         self.declare_parameter("sim_timeout", 10.0, float_range(
             "abort a trial when the simulator sends no cycle for this many wall seconds", 0.1, 3600.0))
+        self.declare_parameter("lost_timeout", 1.0, float_range(
+            "fail a working robot the pose source has not seen for this many s of frame time (cause lost)", 0.05,
+            600.0))
+        self.declare_parameter("reposition", "teleport", text(
+            "how robots get to a trial's start poses: teleport (the simulator places them) or drive (driven there "
+            "from the tracked poses: a lab, or the simulator in real time with sensing tracker)", read_only=True))
+        self.declare_parameter("reposition_timeout", 90.0, float_range(
+            "drive: give up when the robots are not at their start poses after this many s of frame time", 1.0,
+            3600.0))
+        self.declare_parameter("robot_model", "moorebot", text("robot model name or YAML path (drive: its base)",
+                                                               read_only=True))
         self.declare_parameter("feedback_every", 10, int_range(
             "action feedback and status every this many cycles", 1, 100000))
         self.declare_parameter("state_dir", default_state_dir(), text(
@@ -237,8 +262,10 @@ class TrialManager(Node):
             goal_handle.succeed()
         return result
 
-    async def _start_poses(self, spec: TrialSpec, world: World, name: str) -> tuple[Any, int]:
-        """Reposition the simulator's robots for the trial: start poses (n, 3) and their stamp (ns)."""
+    async def _teleport(self, spec: TrialSpec, world: World, name: str) -> int:
+        """Have the simulator place the robots at the trial's start poses; their stamp (ns)."""
+        if not await self.wait.service_ready(self.sim_reposition):
+            raise TrialError("the simulator's /swarm_sim/reposition service is not available")
         try:
             answer = (await self.wait.call([self.sim_reposition], Reposition.Request(seed=int(spec.seed), world=name),
                                          timeout=10.0))[0]
@@ -249,29 +276,48 @@ class TrialManager(Node):
         poses = poses_from_pose_array(answer.poses)
         if poses.shape[0] != world.robots:
             raise TrialError(f"the simulator has {poses.shape[0]} robots, the trial needs {world.robots}")
-        return poses, stamp_ns(answer.poses.header.stamp)
+        return stamp_ns(answer.poses.header.stamp)
+
+    async def _to_start(self, spec: TrialSpec, world: World, name: str) -> tuple[int, dict[str, Any]]:
+        """Get the robots to the trial's start poses (teleport or drive); the first stamp of the trial and how."""
+        if self.driver is None:
+            return await self._teleport(spec, world, name), {"mode": "teleport"}
+        from flocking_core.lab.reposition import RepositionConfig
+
+        targets = start_poses(world, self.driver.robot, int(spec.seed))
+        config = RepositionConfig(timeout_s=float(self.get_parameter("reposition_timeout").value))
+        report = await self.driver.run(world, targets, config)
+        return self.driver.last_stamp + 1, report
+
+    def _pose_source(self) -> str:
+        """The node(s) publishing the poses the trial is scored from."""
+        names = sorted({info.node_name for info in self.get_publishers_info_by_topic(ROBOT_POSES)})
+        return ",".join(names)
 
     async def _run(self, goal_handle: Any, spec: TrialSpec, world: World, name: str, result: RunTrial.Result,
                    record: dict[str, Any]) -> None:
         """Run one validated trial: reposition, drive it, score it, record it."""
-        if not await self.wait.service_ready(self.sim_reposition):
-            raise TrialError("the simulator's /swarm_sim/reposition service is not available")
         record_dir = self.get_parameter("record_dir").value
         if record_dir:
             self.recorder.start(Path(record_dir), f"{world.name}_seed{spec.seed}")
-        poses, start_ns = await self._start_poses(spec, world, name)
+        start_ns, reposition = await self._to_start(spec, world, name)
         self.trials += 1
         book = TrialBook(world, spec, self.dt)
         self.theta_changes = []
-        book.mark_start(poses)
-        wall = await self.cycles.drive(book, poses, start_ns, goal_handle)
+        wall = await self.cycles.drive(book, start_ns, goal_handle)
         outcome = book.result()
         clamped, rejected = self.cycles.clamped, self.cycles.rejected
-        fill_result(result, outcome, clamped, rejected)
+        fill_result(result, outcome, clamped, rejected, self.cycles.causes)
         if goal_handle.is_cancel_requested:
             result.message = "canceled"
+        truth, tracking = self.cycles.truth.result(), self.cycles.truth.tracking()
+        result.pose_source, result.reposition = self._pose_source(), json.dumps(reposition)
+        result.true_t, result.true_d, result.true_i, result.true_cost = (truth[k] for k in TRUTH_KEYS)
+        result.tracking = tracking_json(tracking)
         summary = trial_summary(world.name, spec, record, outcome, book.step, wall, result.message,
                                 self.theta_changes, clamped, rejected)
+        summary.update(pose_source=result.pose_source, failure_causes=self.cycles.causes, reposition=reposition,
+                       tracking=tracking, **{k: (None if math.isnan(v) else v) for k, v in truth.items()})
         self.cycles.publish_status(book, running=False)
         if self.recorder.recording:
             await self.wait.sleep(RECORD_DRAIN)  # the last commands and poses are still on their way

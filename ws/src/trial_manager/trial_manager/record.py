@@ -26,17 +26,22 @@ def _counts(values: Sequence[int] | None, robots: int) -> list[int]:
 
 
 def fill_result(result: Any, outcome: TrialResult, clamped: Sequence[int] | None = None,
-                rejected: Sequence[int] | None = None) -> None:
-    """Write a scored trial into a ``RunTrial.Result``: T, D, I, cost, completion, failures, robots."""
+                rejected: Sequence[int] | None = None, causes: Sequence[str] | None = None) -> None:
+    """Write a scored trial into a ``RunTrial.Result``: T, D, I, cost, completion, failures, robots.
+
+    ``causes`` gives each robot's failure cause (random, injected, watchdog, lost; "" = none or unknown).
+    """
     result.t, result.d, result.i, result.cost = outcome.T, outcome.D, outcome.I, outcome.C
     result.completed, result.failures = outcome.completed, outcome.failures
     robots = len(outcome.path_length)
     clamped, rejected = _counts(clamped, robots), _counts(rejected, robots)
+    causes = list(causes) if causes is not None and len(causes) == robots else [""] * robots
     for k in range(robots):
         failed_at, entered_at = outcome.failed_at[k], outcome.entered_at[k]
         result.robots.append(RobotOutcome(
             robot_id=k, failed=bool(np.isfinite(failed_at)),
             failure_time=float(failed_at) if np.isfinite(failed_at) else -1.0,
+            failure_cause=causes[k] if np.isfinite(failed_at) else "",
             reached_goal=bool(np.isfinite(entered_at)),
             goal_time=float(entered_at) if np.isfinite(entered_at) else -1.0,
             path_length=float(outcome.path_length[k]), clamped_commands=clamped[k],

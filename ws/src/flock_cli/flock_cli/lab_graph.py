@@ -1,0 +1,61 @@
+"""The lab's processes in a simulated graph: the overhead camera and tracker, and the live view.
+
+With ``GraphConfig.sensing`` = ``tracker`` the graph adds the synthetic overhead camera
+(``swarm_sim.camera_node``: it renders the simulator's ``/sim/poses``, in lockstep one frame per
+cycle, in real time at 1/dt Hz) and the tracker (``overhead_tracker.tracker_node``: frames in, every
+robot's sensing and ``/robot_poses`` out, released by the trial manager's go), and the simulator
+publishes physics only. The camera's exact floor calibration is written before either starts (the
+tracker needs it at start-up). With ``foxglove_port`` >= 0 the live view (``lab_view``) runs too.
+"""
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from flock_cli.graph import GraphConfig
+
+CAMERA_DEFAULTS: dict[str, Any] = {"width": 1920, "height": 1080, "tilt_deg": 3.0, "mount_height": 4.5, "k1": -0.1,
+                                   "marker_mode": "position"}
+
+
+def write_calibration(world: str, camera: dict[str, Any]) -> Path:
+    """Write the exact floor calibration of the camera ``camera`` over ``world``; return its path."""
+    from flocking_core.vision.camera import Calibration, CameraModel, save_calibration
+    from flocking_core.world.layout import load_world
+
+    loaded = load_world(world)
+    model = CameraModel.default(loaded.arena_side, int(camera["width"]), int(camera["height"]),
+                                float(camera["tilt_deg"]), float(camera["mount_height"]), k1=float(camera["k1"]))
+    path = Path(tempfile.gettempdir()) / (f"flock_calibration_{loaded.name}_{camera['width']}x{camera['height']}_"
+                                          f"{camera['tilt_deg']}_{camera['mount_height']}_{camera['k1']}.yaml")
+    save_calibration(Calibration.from_camera(model), str(path))
+    return path
+
+
+def lab_commands(config: GraphConfig, robots: int, sim: dict[str, Any]) -> dict[str, list[str]]:
+    """The camera, tracker and live-view processes of ``config`` (``sim``: the simulator's parameters)."""
+    from flock_cli.graph import ros_args
+
+    python = sys.executable
+    commands: dict[str, list[str]] = {}
+    common = {"use_sim_time": True, "world": config.world}
+    if config.sensing == "tracker":
+        camera = dict(CAMERA_DEFAULTS, **config.camera)
+        calibration = write_calibration(config.world, camera)
+        lockstep = config.mode == "lockstep"
+        camera_params = dict(common, **camera, rate=1.0 / config.dt, trigger="poses" if lockstep else "timer",
+                             reliable=True)
+        tracker_params = dict(common, robots=robots, calibration=str(calibration), reliable_frames=True,
+                              marker_mode=camera["marker_mode"], camera_timeout=5.0 if lockstep else 1.0)
+        for key in ("robot_model",):
+            if key in sim:
+                camera_params[key] = tracker_params[key] = sim[key]
+        commands["overhead_camera"] = [python, "-m", "swarm_sim.camera_node", *ros_args(camera_params)]
+        commands["overhead_tracker"] = [python, "-m", "overhead_tracker.tracker_node", *ros_args(tracker_params)]
+    if config.foxglove_port >= 0:
+        view = dict(common, robots=robots, foxglove=True, foxglove_port=config.foxglove_port)
+        commands["lab_view"] = [python, "-m", "lab_view.view_node", *ros_args(view)]
+    return commands

@@ -1,0 +1,106 @@
+"""Repositioning by driving: the trial manager drives every robot to its next start pose.
+
+Between trials no sensing reaches the LD nodes (the tracker releases a frame's sensing only on the
+trial manager's go), so they are stale and silent; this module then commands each robot's base
+directly, on ``/robot_<k>/cmd_wheels`` (WheelSpeeds, stamped with the frame it answers) or, for a
+``twist`` base, ``/robot_<k>/cmd_vel``, from every ``/robot_poses`` frame, with the ROS-free
+``flocking_core.lab.reposition.Repositioner`` (planning, collision avoidance, synchronised
+following, docking, timeout, its report). Time is the frames' stamps (s). It ends with zero commands
+to every robot. It needs a pose source between trials that keeps seeing a moving world: the tracker
+on a lab floor or on the simulator in real time (``sensing`` tracker); a graph without one gets a
+clear error after ``sim_timeout`` wall seconds without frames.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import Twist
+from rclpy.node import Node
+from rclpy.task import Future
+
+from flocking_core.lab.reposition import RepositionConfig, RepositionError, Repositioner
+from flocking_core.ld.actuation import wheels_to_twist
+from flocking_core.world.layout import World
+from flocking_interfaces.msg import WheelSpeeds
+from flocking_ros.adapter import QUIET_PUB, RELIABLE, ROBOT_POSES, to_stamp
+
+from .cycle import CycleDriver
+from .errors import TrialError
+from .waiting import SteadyWait
+
+
+class DriveToStart:
+    """The base publishers of ``n`` robots of model ``robot`` and one drive to given start poses at a time."""
+
+    def __init__(self, node: Node, wait: SteadyWait, cycles: CycleDriver, robot: Any, n: int) -> None:
+        self.node, self.wait, self.cycles, self.robot, self.n = node, wait, cycles, robot, n
+        self.twist = robot.base == "twist"
+        kind, topic = (Twist, "cmd_vel") if self.twist else (WheelSpeeds, "cmd_wheels")
+        self.pubs = [node.create_publisher(kind, f"/robot_{k}/{topic}", RELIABLE if not self.twist else 10,
+                                           event_callbacks=QUIET_PUB) for k in range(n)]
+        self.repositioner: Repositioner | None = None
+        self.finished: Future | None = None
+        self.last_frame = 0.0  # time.perf_counter() of the last frame during a drive
+        self.last_stamp = 0  # stamp (ns) of the last frame seen during a drive
+
+    def _send(self, wheels: np.ndarray, stamp: int) -> None:
+        for k, pub in enumerate(self.pubs):
+            left, right = float(wheels[k, 0]), float(wheels[k, 1])
+            if self.twist:
+                linear, angular = wheels_to_twist(left, right, float(self.robot.wheel_base))
+                msg = Twist()
+                msg.linear.x, msg.angular.z = float(linear), float(angular)
+            else:
+                msg = WheelSpeeds(left=left, right=right)
+                msg.header.stamp = to_stamp(stamp)
+                msg.header.frame_id = f"robot_{k}/base_link"
+            pub.publish(msg)
+
+    def _on_frame(self, stamp: int, poses: np.ndarray) -> None:
+        """One frame during a drive: start the plan at the first one where every robot is seen, then follow it."""
+        rep, finished = self.repositioner, self.finished
+        if rep is None or finished is None or finished.done() or poses.shape != (self.n, 3):
+            return
+        self.last_frame, self.last_stamp = time.perf_counter(), stamp
+        t = stamp / 1e9
+        if self.targets is not None:
+            if not np.all(np.isfinite(poses)):
+                return  # wait for a frame that sees everybody (bounded by the source watchdog)
+            try:
+                rep.start(poses, self.targets, t)
+            except RepositionError as error:
+                finished.set_result(f"no plan to the start poses: {error}")
+                return
+            self.targets = None
+        self._send(rep.step(t, poses), stamp)
+        if rep.done:
+            finished.set_result("")
+
+    async def run(self, world: World, targets: np.ndarray, config: RepositionConfig) -> dict[str, Any]:
+        """Drive every robot to ``targets`` (n, 3); the report as a dict. TrialError when they did not get there."""
+        self.repositioner = Repositioner(world, self.robot, config)
+        self.targets: np.ndarray | None = np.asarray(targets, dtype=np.float64)
+        self.finished = Future()
+        self.last_frame = time.perf_counter()
+        self.cycles.listeners.append(self._on_frame)
+        guard = self.wait.timer(0.2, self._check)
+        try:
+            message = await self.finished
+        finally:
+            self.node.destroy_timer(guard)
+            self.cycles.listeners.remove(self._on_frame)
+            self._send(np.zeros((self.n, 2)), self.last_stamp)
+        report = self.repositioner.report.as_dict() if self.repositioner.done else {}
+        report["mode"] = "drive"
+        if message or not report.get("success", False):
+            raise TrialError(f"repositioning failed: {message or report.get('message', 'unknown reason')}")
+        return report
+
+    def _check(self) -> None:
+        """Give up when no frame came for ``sim_timeout`` wall seconds."""
+        limit = float(self.node.get_parameter("sim_timeout").value)
+        if self.finished is not None and not self.finished.done() and time.perf_counter() - self.last_frame > limit:
+            self.finished.set_result(f"no poses on {ROBOT_POSES} for {limit:g} s: driving needs a pose source that "
+                                     "keeps seeing the robots between trials (sensing tracker, real time)")
