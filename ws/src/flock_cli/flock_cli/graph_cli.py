@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import tempfile
@@ -112,7 +113,9 @@ def cmd_run_trial(args: argparse.Namespace) -> int:
         return 1
     summary = {"world": args.world, "seed": args.seed, "theta": args.theta, "T": outcome.T, "D": outcome.D,
                "I": outcome.I, "C": outcome.C, "completed": outcome.completed, "failures": outcome.failures,
-               "wall_s": outcome.wall_s, "bag_path": outcome.bag_path, "graph": "started" if started else "running"}
+               "wall_s": outcome.wall_s, "bag_path": outcome.bag_path, "graph": "started" if started else "running",
+               "sensing": outcome.pose_source, "true_C": None if math.isnan(outcome.true_C) else outcome.true_C,
+               "tracking": outcome.tracking, "reposition": outcome.reposition}
     if args.json:
         print(json.dumps(summary))
     else:
@@ -155,6 +158,15 @@ def _print_outcome(args: argparse.Namespace, outcome: TrialOutcome, graph: str) 
     print(f"cost C      {outcome.C:.3f}   ({'completed' if outcome.completed else 'timed out'})")
     print(f"T {outcome.T:.1f} s   D {outcome.D:.2f} m   I {outcome.I:.2f} m   failures {outcome.failures}")
     print(f"wall        {outcome.wall_s:.2f} s  (realtime factor {outcome.T / max(outcome.wall_s, 1e-9):.1f})")
+    print(f"sensing     {outcome.pose_source or 'unknown'}" + (
+        f"   (from ground truth: C {outcome.true_C:.3f})" if not math.isnan(outcome.true_C) else ""))
+    if outcome.tracking:
+        track = outcome.tracking
+        print(f"tracking    {track['frames']} frames, {track['id_switches']} ID switches, {track['tracks_lost']} tracks "
+              f"lost, position RMSE {track['position_rmse_mm']:.1f} mm")
+    if outcome.reposition and outcome.reposition.get("mode") == "drive":
+        print(f"reposition  driven in {outcome.reposition.get('elapsed_s', math.nan):.1f} s, worst "
+              f"{outcome.reposition.get('max_position_error_m', math.nan) * 100:.1f} cm")
     if outcome.bag_path:
         print(f"bag         {outcome.bag_path}")
 

@@ -32,7 +32,6 @@ from flock_cli.options import FORMATTER, add_graph_options, check_world, graph_c
 from flock_cli.signals import Terminated
 
 
-
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``lab`` sub-command."""
     lab = sub.add_parser("lab", help="run the workstation of a robot lab (discovery server, simulator, trial "

@@ -12,10 +12,9 @@ from __future__ import annotations
 import sys
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-if TYPE_CHECKING:
-    from flock_cli.graph import GraphConfig
+from flock_cli.graph_config import GraphConfig, ros_args
 
 CAMERA_DEFAULTS: dict[str, Any] = {"width": 1920, "height": 1080, "tilt_deg": 3.0, "mount_height": 4.5, "k1": -0.1,
                                    "marker_mode": "position"}
@@ -36,9 +35,7 @@ def write_calibration(world: str, camera: dict[str, Any]) -> Path:
 
 
 def lab_commands(config: GraphConfig, robots: int, sim: dict[str, Any]) -> dict[str, list[str]]:
-    """The camera, tracker and live-view processes of ``config`` (``sim``: the simulator's parameters)."""
-    from flock_cli.graph import ros_args
-
+    """Return the camera, tracker and live-view processes of ``config`` (``sim``: the simulator's parameters)."""
     python = sys.executable
     commands: dict[str, list[str]] = {}
     common = {"use_sim_time": True, "world": config.world}

@@ -32,7 +32,7 @@ class SensingRelease(Generic[Frame]):
         self.released: tuple[int, int] | None = None  # (stamp ns, cycle) of the latest go of a running trial
 
     def tracked(self, stamp: int, frame: Frame) -> int | None:
-        """A frame stamped ``stamp`` (ns) was tracked: the cycle to send its sensing with now, or None (wait)."""
+        """Take a frame tracked at ``stamp`` (ns): return the cycle to send its sensing with now, or None (wait)."""
         if self.released is not None and self.released[0] == stamp:
             return self.released[1]
         if self.gate == "always":
@@ -43,7 +43,7 @@ class SensingRelease(Generic[Frame]):
         return None
 
     def go(self, stamp: int, cycle: int, stop: bool) -> Frame | None:
-        """The trial manager's go for ``stamp`` (ns): the waiting frame to send now with ``cycle``, or None."""
+        """Take the trial manager's go for ``stamp`` (ns): return the waiting frame to send now, or None."""
         if stop:
             self.released = None
             self.waiting.clear()

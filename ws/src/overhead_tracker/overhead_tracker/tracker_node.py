@@ -8,8 +8,8 @@ camera_info of another size, every frame is refused (log, diagnostics) and nothi
 
 Per frame (``overhead_tracker.pipeline``): detection, world coordinates, tracking, then
 ``/robot_poses`` (PoseArray, world frame, robot k = pose k; a LOST robot's pose is NaN: the poses the
-trial manager scores from, ``flocking_ros.adapter.ROBOT_POSES``), ``/tracker/tracks`` (std_msgs/String JSON: stamp_ns, cycle, state per robot 0 TRACKED 1 COASTING 2 LOST,
-age_s, detections, extra), the sensing of every TRACKED robot through
+trial manager scores from, ``flocking_ros.adapter.ROBOT_POSES``), ``/tracker/tracks`` (std_msgs/String
+JSON: stamp_ns, cycle, state per robot 0 TRACKED 1 COASTING 2 LOST, age_s, detections, extra), the sensing of every TRACKED robot through
 ``flocking_ros.sensing_io.SensingPublisher`` (the simulator's topics and messages, stamped with the
 frame's capture stamp; IR cast from the tracked poses by ``flocking_core.world.sensing.IrCaster``),
 ``/tracker/image_annotated`` (only while someone subscribes) and, once a second, ``/diagnostics``.

@@ -16,9 +16,7 @@ s; a lost simulator makes the manager abort (its ``sim_timeout``): ``TrialReject
 from __future__ import annotations
 
 import json
-import math
 import time
-from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -45,56 +43,10 @@ from flocking_ros.adapter import (
     poses_from_pose_array,
 )
 
+from .outcome import GraphLost, Reply, TrialOutcome, TrialRejected
 from .robot_watch import RobotWatch
 
-
-class TrialRejected(ValueError):
-    """The trial manager rejected a goal (the message says why) or aborted the trial."""
-
-
-class GraphLost(RuntimeError):
-    """The graph stopped answering during a trial (the message names what disappeared)."""
-
-
-@dataclass(frozen=True)
-class Reply:
-    """A service's answer: success flag and message."""
-
-    success: bool
-    message: str
-
-
-@dataclass(frozen=True)
-class TrialOutcome:
-    """A trial's result as the graph scored it: T (s), D (m), I (m), C, completion, failures."""
-
-    T: float
-    D: float
-    I: float  # noqa: E741 (the paper's name)
-    C: float
-    completed: bool
-    failures: int
-    robots: list[dict] = field(repr=False)
-    bag_path: str = ""
-    message: str = ""
-    wall_s: float = 0.0
-    pose_source: str = ""  # the node(s) that published the poses it was scored from
-    true_C: float = math.nan  # the same trial scored from the simulator's ground truth (NaN without one)
-    true_T: float = math.nan
-    true_D: float = math.nan
-    true_I: float = math.nan
-    tracking: dict | None = None  # tracking scores against ground truth (id_switches, tracks_lost, ...)
-    reposition: dict | None = None  # how the robots got to their start poses (mode; drive: time, errors)
-
-    @property
-    def failed_at(self) -> np.ndarray:
-        """Failure time (s) of each robot, NaN for those that never failed."""
-        return np.array([r["failure_time"] if r["failed"] else np.nan for r in self.robots])
-
-    @property
-    def entered_at(self) -> np.ndarray:
-        """Time (s) each robot entered B, NaN for those that never did."""
-        return np.array([r["goal_time"] if r["reached_goal"] else np.nan for r in self.robots])
+__all__ = ["GraphLost", "Reply", "TrialClient", "TrialOutcome", "TrialRejected"]
 
 
 class TrialClient:
@@ -214,7 +166,8 @@ class TrialClient:
         if answer.status != GoalStatus.STATUS_SUCCEEDED:
             raise TrialRejected(f"trial did not finish: {result.message or f'status {answer.status}'}")
         robots = [{"robot_id": r.robot_id, "failed": r.failed, "failure_time": r.failure_time,
-                   "failure_cause": r.failure_cause, "reached_goal": r.reached_goal, "goal_time": r.goal_time, "path_length": r.path_length,
+                   "failure_cause": r.failure_cause, "reached_goal": r.reached_goal, "goal_time": r.goal_time,
+                   "path_length": r.path_length,
                    "clamped_commands": r.clamped_commands, "rejected_commands": r.rejected_commands}
                   for r in result.robots]
         return TrialOutcome(T=result.t, D=result.d, I=result.i, C=result.cost, completed=result.completed,

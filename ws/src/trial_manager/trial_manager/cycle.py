@@ -1,23 +1,17 @@
 """The running trial, driven cycle by cycle by the poses it is scored from (``/robot_poses``).
 
-Whoever publishes ``/robot_poses`` (the simulator from ground truth, the overhead tracker from camera
-frames) paces the trial: the first message stamped at or after the trial's start is cycle 0, and each
-later one ends a cycle. For every such frame it applies the stops the simulator's watchdog reported
-(``/sim/cycle``), fails a working robot the pose source has not seen for ``lost_timeout`` s (cause
-``lost``; its pose is held where it was last seen), ends the cycle in the core's ``TrialBook`` (paths,
-entries into B, the end condition), publishes ``/trial/status`` and the action's feedback every
-``feedback_every`` cycles, applies the failures of the next cycle (injected, then random, each
-announced on ``/trial/failures``), adds the spread, and answers on ``/sim/go`` (the simulator steps, the
-tracker releases the frame's sensing). A frame's cycle is its stamp's offset from cycle 0 in cycles
-(lockstep: exactly the next one); a frame of a cycle already ended is a repeat (our answer was lost:
-it is answered again) and cycles skipped in real time (a dropped frame) are ended without motion. The
-source watchdog aborts the trial when no new frame came for ``sim_timeout`` wall seconds, naming the
-latest warning on ``/diagnostics`` (a silent camera, for instance). ``feedback_every``, ``sim_timeout``
-and ``lost_timeout`` are the node's ROS parameters. While a trial runs ``heartbeat`` keeps
-``/trial/status`` going at least every ``HEARTBEAT`` wall seconds, so a client can tell a slow trial
-from a trial manager that is gone. With ground truth on ``/sim/poses`` the trial is scored from it too
-(``trial_manager.truth``). The simulator's per-robot counts of clamped and rejected commands are kept
-from the trial's last tick (``clamped``, ``rejected``).
+Whoever publishes ``/robot_poses`` (the simulator from ground truth, the tracker from camera frames)
+paces the trial: the first message at or after the trial's start in which every robot is seen is
+cycle 0, each later one ends a cycle (its cycle is its stamp's offset from cycle 0; a repeat is
+answered again, cycles skipped in real time are ended without motion). Per frame: the simulator
+watchdog's stops (``/sim/cycle``), robots unseen for ``lost_timeout`` s failed (cause ``lost``, held
+where last seen), the cycle ended in the core's ``TrialBook``, ``/trial/status`` and feedback every
+``feedback_every`` cycles, the next cycle's failures (injected, then random, on ``/trial/failures``),
+the spread, and the go on ``/sim/go`` (the simulator steps, the tracker releases the frame's
+sensing). No new frame for ``sim_timeout`` wall s aborts the trial, naming the latest ``/diagnostics``
+warning; ``heartbeat`` keeps ``/trial/status`` going at least every ``HEARTBEAT`` wall s. With ground
+truth on ``/sim/poses`` the trial is scored from it too (``trial_manager.truth``); the simulator's
+per-robot counts of clamped and rejected commands are kept from the last tick.
 """
 from __future__ import annotations
 
@@ -25,7 +19,6 @@ import time
 from typing import Any, Callable
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from rclpy.node import Node
 from rclpy.task import Future
@@ -46,6 +39,7 @@ from flocking_ros.adapter import (
 )
 from flocking_ros.throttle import RateLimitedLog
 
+from .diagnostics_watch import DiagnosticsWatch
 from .errors import TrialError
 from .truth import GroundTruth
 from .waiting import SteadyWait
@@ -69,12 +63,10 @@ class CycleDriver:
         self.status_pub = node.create_publisher(TrialStatus, "/trial/status", RELIABLE, event_callbacks=QUIET_PUB)
         node.create_subscription(PoseArray, ROBOT_POSES, self._on_poses, RELIABLE, event_callbacks=QUIET_SUB)
         node.create_subscription(SimCycle, "/sim/cycle", self._on_sim_cycle, RELIABLE, event_callbacks=QUIET_SUB)
-        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, RELIABLE,
-                                 event_callbacks=QUIET_SUB)
+        self.diagnostics = DiagnosticsWatch(node)
         self.truth = GroundTruth(node, self.dt_ns)
         self.bad_poses = RateLimitedLog(node.get_logger().warning)
         self.listeners: list[PoseListener] = []  # e.g. the driving repositioner: every /robot_poses message
-        self.warning = ""  # the latest /diagnostics warning or error ("name: message")
         self.book: TrialBook | None = None
         self.goal_handle: Any = None
         self.injected: list[int] = []  # robots to fail at the next cycle, in request order
@@ -86,6 +78,7 @@ class CycleDriver:
         self.previous = np.empty((0, 3))  # the poses that ended the last cycle (held where not seen)
         self.unseen_since = np.empty(0)  # per robot: stamp (s) since it is not seen, NaN when seen
         self.causes: list[str] = []  # per robot: why it failed ("" = working)
+        self.scored: tuple[np.ndarray, bool] = (np.empty((0, 3)), False)  # the last cycle's frame, and if it had one
         self.stops: list[int] = []  # robots the simulator's watchdog stopped, not yet in the book
         self.status_sent = 0.0  # time.perf_counter() of the last /trial/status
         self.clamped: list[int] = []  # per robot: commands the simulator clipped (the trial's last tick)
@@ -113,9 +106,7 @@ class CycleDriver:
 
     def clear(self) -> None:
         """Forget the finished (or aborted) trial."""
-        self.book = None
-        self.done = None
-        self.injected = []
+        self.book, self.done, self.injected = None, None, []
 
     def inject(self, robot: int, robots: int) -> tuple[bool, str]:
         """Fail ``robot`` at the next cycle of the running trial; (accepted, message).
@@ -134,8 +125,7 @@ class CycleDriver:
         return True, f"robot {robot} fails at the next cycle"
 
     def _stamp(self, step: int) -> int:
-        """Return the nominal stamp (ns) of cycle ``step`` of the running trial."""
-        return self.zero_ns + step * self.dt_ns
+        return self.zero_ns + step * self.dt_ns  # the nominal stamp (ns) of cycle ``step``
 
     def _fail(self, robot: int, cause: str, stamp: int) -> bool:
         """Fail ``robot`` in the book now for ``cause``; announce it unless the simulator did."""
@@ -157,7 +147,8 @@ class CycleDriver:
             failed.append(robot)
             self.causes[robot] = "random"
             self._announce(robot, "random", stamp)
-        self.truth.begin_cycle(book)
+        scored, frame = self.scored
+        self.truth.record("first" if book.step == 0 else "cycle", stamp, scored, frame, book)
         self._go(stamp, cycle, failed, False)
 
     def _go(self, stamp: int, cycle: int, failed: list[int], stop: bool) -> None:
@@ -172,7 +163,7 @@ class CycleDriver:
         self.failure_pub.publish(event)
 
     def _on_sim_cycle(self, msg: SimCycle) -> None:
-        """The simulator's tick: its watchdog's stops and the command counts (the poses end the cycle)."""
+        """Take the simulator's tick: its watchdog's stops and the command counts (the poses end the cycle)."""
         book = self.book
         if book is None or self.zero_ns < 0 or stamp_ns(msg.header.stamp) < self.zero_ns:
             return
@@ -180,14 +171,6 @@ class CycleDriver:
         if len(msg.clamped_commands) == book.n and len(msg.rejected_commands) == book.n:
             self.clamped = [int(c) for c in msg.clamped_commands]
             self.rejected = [int(c) for c in msg.rejected_commands]
-
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
-            if level >= 1:
-                self.warning = f"{status.name}: {status.message}"
-            elif status.name and self.warning.startswith(f"{status.name}:"):
-                self.warning = ""
 
     def _on_poses(self, msg: PoseArray) -> None:
         stamp = stamp_ns(msg.header.stamp)
@@ -220,13 +203,13 @@ class CycleDriver:
         self.unseen_since = np.full(self.book.n, np.nan)
         self.previous = poses.copy()
         self.book.mark_start(self.previous)
-        self.truth.start(self.book_copy(), stamp, poses)
+        self.truth.start(self.book_copy())
+        self.scored = (poses, True)
         self._begin(self.previous, stamp, 0)
 
     def book_copy(self) -> TrialBook | None:
-        """A fresh book of the running trial's world and spec (for the true score)."""
-        book = self.book
-        return None if book is None else TrialBook(book.world, book.spec, book.dt, book.task)
+        """Return a fresh book of the running trial's world and spec (for the true score)."""
+        return None if self.book is None else TrialBook(self.book.world, self.book.spec, self.dt, self.book.task)
 
     def _end_cycles(self, cycle: int, stamp: int, poses: np.ndarray) -> None:
         """End every cycle up to ``cycle`` (the skipped ones without motion) with the frame ``poses``."""
@@ -251,11 +234,12 @@ class CycleDriver:
         self._check_lost(seen, stamp)
         after = np.where(seen[:, None], poses, self.previous)
         finished = book.end_cycle(self.previous, after)
-        self.truth.end_cycle(stamp, poses, frame)
+        self.scored = (poses, frame)
         self.previous = after
         if book.step % int(self.node.get_parameter("feedback_every").value) == 0 or finished:
             self.publish_status(book, running=not finished)
         if finished or (self.goal_handle is not None and self.goal_handle.is_cancel_requested):
+            self.truth.record("end", stamp, poses, frame, book)
             self._go(stamp, book.step, [], True)
             self.done.set_result("")
             return True
@@ -304,7 +288,8 @@ class CycleDriver:
         limit = float(self.node.get_parameter("sim_timeout").value)
         if time.perf_counter() - self.last_frame > limit:
             where = f"cycle {self.book.step}" if self.zero_ns >= 0 else "before cycle 0"
-            note = f"; latest diagnostics warning: {self.warning}" if self.warning else ""
+            warning = self.diagnostics.warning
+            note = f"; latest diagnostics warning: {warning}" if warning else ""
             self.done.set_result(f"no poses on {ROBOT_POSES} for {limit:g} s ({where}): the simulator, the tracker "
                                  f"or the camera stopped{note}")
 

@@ -20,7 +20,7 @@ from geometry_msgs.msg import Twist
 from rclpy.node import Node
 from rclpy.task import Future
 
-from flocking_core.lab.reposition import RepositionConfig, RepositionError, Repositioner
+from flocking_core.lab.reposition import RepositionConfig, Repositioner, RepositionError
 from flocking_core.ld.actuation import wheels_to_twist
 from flocking_core.world.layout import World
 from flocking_interfaces.msg import WheelSpeeds
@@ -41,6 +41,7 @@ class DriveToStart:
         self.pubs = [node.create_publisher(kind, f"/robot_{k}/{topic}", RELIABLE if not self.twist else 10,
                                            event_callbacks=QUIET_PUB) for k in range(n)]
         self.repositioner: Repositioner | None = None
+        self.targets: np.ndarray | None = None  # start poses still to plan for (None once planned)
         self.finished: Future | None = None
         self.last_frame = 0.0  # time.perf_counter() of the last frame during a drive
         self.last_stamp = 0  # stamp (ns) of the last frame seen during a drive
@@ -81,7 +82,7 @@ class DriveToStart:
     async def run(self, world: World, targets: np.ndarray, config: RepositionConfig) -> dict[str, Any]:
         """Drive every robot to ``targets`` (n, 3); the report as a dict. TrialError when they did not get there."""
         self.repositioner = Repositioner(world, self.robot, config)
-        self.targets: np.ndarray | None = np.asarray(targets, dtype=np.float64)
+        self.targets = np.asarray(targets, dtype=np.float64)
         self.finished = Future()
         self.last_frame = time.perf_counter()
         self.cycles.listeners.append(self._on_frame)

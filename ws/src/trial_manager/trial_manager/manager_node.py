@@ -35,8 +35,7 @@ from std_msgs.msg import String
 
 from flocking_core.trial.book import TrialBook
 from flocking_core.trial.spec import TrialSpec
-from flocking_core.world.geometry import start_poses
-from flocking_core.world.layout import World, load_robot, load_world
+from flocking_core.world.layout import World, load_world
 from flocking_interfaces.action import RunTrial
 from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
 from flocking_ros.adapter import (
@@ -46,8 +45,6 @@ from flocking_ros.adapter import (
     ROBOT_POSES,
     float_range,
     int_range,
-    poses_from_pose_array,
-    stamp_ns,
     text,
 )
 from flocking_ros.spin import run_node
@@ -66,12 +63,12 @@ from .interrupted import (
 )
 from .ld_params import LdNodeParameters
 from .record import append_summary, fill_result, trial_summary
-from .truth import TRUTH_KEYS, tracking_json
 from .recorder import TrialRecorder
+from .start import make_driver, to_start
+from .truth import TRUTH_KEYS, tracking_json
 from .waiting import SteadyWait
 
 RECORD_DRAIN = 0.3  # s (wall) to wait after a trial for its last commands and poses to reach the recorder
-REPOSITION_MODES = ("teleport", "drive")
 HEARTBEAT_PERIOD = 0.25  # s (wall) between two heartbeat checks (status at least every cycle.HEARTBEAT s)
 
 
@@ -97,15 +94,7 @@ class TrialManager(Node):
         self.create_service(SetFailureRate, "/set_failure_rate", self._on_set_rate)
         robots = self._graph_robots(self.get_parameter("world").value)
         self.ld_nodes = LdNodeParameters(self, group, self.wait, robots)
-        self.reposition_mode = str(self.get_parameter("reposition").value)
-        if self.reposition_mode not in REPOSITION_MODES:
-            raise ValueError(f"reposition must be one of {', '.join(REPOSITION_MODES)}, got '{self.reposition_mode}'")
-        self.driver: Any = None
-        if self.reposition_mode == "drive":  # the planner is loaded only when it is used
-            from .drive import DriveToStart
-
-            self.driver = DriveToStart(self, self.wait, self.cycles, load_robot(self.get_parameter("robot_model").value),
-                                       robots)
+        self.driver = make_driver(self, robots)
         self.action = ActionServer(self, RunTrial, "/run_trial", execute_callback=self._execute,
                                    goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
         self.busy = False  # a goal is accepted and not finished
@@ -262,37 +251,9 @@ class TrialManager(Node):
             goal_handle.succeed()
         return result
 
-    async def _teleport(self, spec: TrialSpec, world: World, name: str) -> int:
-        """Have the simulator place the robots at the trial's start poses; their stamp (ns)."""
-        if not await self.wait.service_ready(self.sim_reposition):
-            raise TrialError("the simulator's /swarm_sim/reposition service is not available")
-        try:
-            answer = (await self.wait.call([self.sim_reposition], Reposition.Request(seed=int(spec.seed), world=name),
-                                         timeout=10.0))[0]
-        except TimeoutError as error:
-            raise TrialError(f"the simulator does not answer: {error}") from None
-        if not answer.success:
-            raise TrialError(f"reposition failed: {answer.message}")
-        poses = poses_from_pose_array(answer.poses)
-        if poses.shape[0] != world.robots:
-            raise TrialError(f"the simulator has {poses.shape[0]} robots, the trial needs {world.robots}")
-        return stamp_ns(answer.poses.header.stamp)
-
-    async def _to_start(self, spec: TrialSpec, world: World, name: str) -> tuple[int, dict[str, Any]]:
-        """Get the robots to the trial's start poses (teleport or drive); the first stamp of the trial and how."""
-        if self.driver is None:
-            return await self._teleport(spec, world, name), {"mode": "teleport"}
-        from flocking_core.lab.reposition import RepositionConfig
-
-        targets = start_poses(world, self.driver.robot, int(spec.seed))
-        config = RepositionConfig(timeout_s=float(self.get_parameter("reposition_timeout").value))
-        report = await self.driver.run(world, targets, config)
-        return self.driver.last_stamp + 1, report
-
     def _pose_source(self) -> str:
-        """The node(s) publishing the poses the trial is scored from."""
-        names = sorted({info.node_name for info in self.get_publishers_info_by_topic(ROBOT_POSES)})
-        return ",".join(names)
+        """Return the node(s) publishing the poses the trial is scored from."""
+        return ",".join(sorted({info.node_name for info in self.get_publishers_info_by_topic(ROBOT_POSES)}))
 
     async def _run(self, goal_handle: Any, spec: TrialSpec, world: World, name: str, result: RunTrial.Result,
                    record: dict[str, Any]) -> None:
@@ -300,7 +261,7 @@ class TrialManager(Node):
         record_dir = self.get_parameter("record_dir").value
         if record_dir:
             self.recorder.start(Path(record_dir), f"{world.name}_seed{spec.seed}")
-        start_ns, reposition = await self._to_start(spec, world, name)
+        start_ns, reposition = await to_start(self, spec, world, name)
         self.trials += 1
         book = TrialBook(world, spec, self.dt)
         self.theta_changes = []

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from typing import Any
 
 import numpy as np
@@ -29,7 +29,11 @@ TRUTH_KEYS = ("true_t", "true_d", "true_i", "true_cost")
 
 
 class GroundTruth:
-    """``/sim/poses`` by stamp, and the true book and tracked frames of the running trial."""
+    """``/sim/poses`` by stamp, and the true book and tracked frames of the running trial.
+
+    The scored book's cycles are queued (``record``) and replayed on the true poses as these arrive:
+    a ``/sim/poses`` message may come after the ``/robot_poses`` of the same stamp.
+    """
 
     def __init__(self, node: Node, dt_ns: int) -> None:
         self.dt_ns = dt_ns
@@ -37,6 +41,7 @@ class GroundTruth:
         node.create_subscription(PoseArray, "/sim/poses", self._on_poses, RELIABLE, event_callbacks=QUIET_SUB)
         self.book: TrialBook | None = None
         self.previous: np.ndarray | None = None
+        self.queue: deque[tuple[str, int, np.ndarray, bool, np.ndarray, np.ndarray]] = deque()
         self.frames: list[tuple[np.ndarray, np.ndarray]] = []  # (scored poses, true poses) per cycle
         self.missing = 0  # cycles without a true pose
 
@@ -44,58 +49,85 @@ class GroundTruth:
         self.poses[stamp_ns(msg.header.stamp)] = poses_from_pose_array(msg)
         while len(self.poses) > KEEP:
             self.poses.popitem(last=False)
+        self._drain()
 
     def at(self, stamp: int) -> np.ndarray | None:
-        """The true poses (n, 3) at ``stamp`` (ns): same stamp, else the nearest within half a cycle."""
+        """Return the true poses (n, 3) at ``stamp`` (ns): same stamp, else the nearest within half a cycle."""
         exact = self.poses.get(stamp)
         if exact is not None or not self.poses:
             return exact
         nearest = min(self.poses, key=lambda s: abs(s - stamp))
         return self.poses[nearest] if abs(nearest - stamp) <= self.dt_ns // 2 else None
 
-    def start(self, book: TrialBook | None, stamp: int, scored: np.ndarray) -> None:
-        """Follow a new trial whose first scored poses ``scored`` (n, 3) are stamped ``stamp`` (ns)."""
-        truth = self.at(stamp)
+    def start(self, book: TrialBook | None) -> None:
+        """Follow a new trial in ``book`` (a fresh book of the same world and spec)."""
+        self.book, self.previous = book, None
+        self.queue.clear()
         self.frames, self.missing = [], 0
-        self.book = book if truth is not None and truth.shape == scored.shape else None
-        self.previous = truth
-        if self.book is not None and truth is not None:
-            self.book.mark_start(truth)
-            self.frames.append((scored.copy(), truth))
 
-    def end_cycle(self, stamp: int, scored: np.ndarray, frame: bool = True) -> None:
-        """End the true book's cycle at ``stamp`` (ns); ``scored`` (n, 3, NaN = not seen) is its frame, if ``frame``.
+    def record(self, kind: str, stamp: int, scored: np.ndarray, frame: bool, main: TrialBook) -> None:
+        """Queue one scored cycle: ``kind`` first (cycle 0 begun), cycle (ended, next begun) or end (ended).
 
-        A cycle without a frame of its own (a gap in real time) is ended too but not scored for tracking.
+        ``scored`` (n, 3, NaN = not seen) is the frame stamped ``stamp`` (ns) if ``frame``; ``main``'s
+        failures (after its begin) are copied for the true book's begin.
         """
-        if self.book is None or self.previous is None:
+        if self.book is None:
             return
-        truth = self.at(stamp)
-        if truth is None or truth.shape != self.previous.shape:
-            self.missing += 1
-            truth = self.previous
-        elif frame:
-            self.frames.append((scored.copy(), truth))
-        self.book.end_cycle(self.previous, truth)
-        self.previous = truth
+        self.queue.append((kind, stamp, scored.copy(), frame, main.failed.copy(), main.fail_step.copy()))
+        if len(self.queue) > KEEP and not self.poses:
+            self.book = None  # no ground truth in this graph (a lab)
+            self.queue.clear()
+        self._drain()
 
-    def begin_cycle(self, main: TrialBook) -> None:
-        """Start the true book's next cycle with the scored book's failures (the same draws, the true spread)."""
-        if self.book is None or self.previous is None:
-            return
-        self.book.failed[:] = main.failed
-        self.book.fail_step[:] = main.fail_step
-        self.book.begin_cycle(self.previous)
+    def _drain(self, force: bool = False) -> None:
+        """Replay the queued cycles whose true poses came (or will not come: a later one did)."""
+        while self.queue and self.book is not None:
+            kind, stamp, scored, frame, failed, fail_step = self.queue[0]
+            truth = self.at(stamp)
+            late = bool(self.poses) and max(self.poses) > stamp + self.dt_ns // 2
+            if truth is None and not (late or force):
+                return
+            self.queue.popleft()
+            self._replay(kind, truth, scored, frame, failed, fail_step)
+
+    def _replay(self, kind: str, truth: np.ndarray | None, scored: np.ndarray, frame: bool, failed: np.ndarray,
+                fail_step: np.ndarray) -> None:
+        """One queued cycle on the true poses ``truth`` (None: missing)."""
+        book = self.book
+        assert book is not None
+        if truth is not None and truth.shape != scored.shape:
+            truth = None
+        if kind == "first":
+            if truth is None:
+                self.book = None  # no truth for the start: no true score
+                self.queue.clear()
+                return
+            book.mark_start(truth)
+        else:
+            assert self.previous is not None
+            if truth is None:
+                self.missing += 1
+                truth = self.previous
+            book.end_cycle(self.previous, truth)
+        if frame and truth is not None:
+            self.frames.append((scored, truth))
+        self.previous = truth
+        if kind != "end":
+            book.failed[:] = failed
+            book.fail_step[:] = fail_step
+            book.begin_cycle(truth)
 
     def result(self) -> dict[str, float]:
-        """The true T, D, I and cost (NaN without ground truth)."""
-        if self.book is None:
+        """Return the true T, D, I and cost (NaN without ground truth)."""
+        self._drain(force=True)
+        if self.book is None or self.previous is None:
             return dict.fromkeys(TRUTH_KEYS, math.nan)
         outcome = self.book.result()
         return dict(zip(TRUTH_KEYS, (outcome.T, outcome.D, outcome.I, outcome.C)))
 
     def tracking(self) -> dict[str, Any] | None:
-        """Tracking scores of the scored frames against the truth (None without ground truth)."""
+        """Return the tracking scores of the scored frames against the truth (None without ground truth)."""
+        self._drain(force=True)
         if self.book is None or not self.frames:
             return None
         n = self.frames[0][1].shape[0]
@@ -110,5 +142,5 @@ class GroundTruth:
 
 
 def tracking_json(score: dict[str, Any] | None) -> str:
-    """The tracking scores as the result's JSON text ("" without ground truth)."""
+    """Return the tracking scores as the result's JSON text ("" without ground truth)."""
     return "" if score is None else json.dumps(score)

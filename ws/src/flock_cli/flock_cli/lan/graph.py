@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import IO
 
 from flock_cli.discovery import DEFAULT_PORT, WRITER_HEARTBEAT_S, client_env, lossy_link_env, server_command
-from flock_cli.graph import ros_args
+from flock_cli.graph_config import ros_args
 from flock_cli.lan.netns import WS, Lan, robot_host
 
 SERVER = "discovery_server"
