@@ -37,7 +37,7 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
     if config.sensing == "tracker" and config.mode == "realtime":
         sim.setdefault("clock_period", 0.0)  # /clock every cycle: the camera's frames fall on the cycles
     manager = dict(common, world=config.world, robots=robots, dt=config.dt, record_dir=config.record_dir,
-                   reposition=config.reposition)
+                   reposition=config.reposition, **config.extra_manager)
     commands: dict[str, list[str]] = {}
     if config.discovery_server:
         from flock_cli.discovery import parse_endpoint, server_command

@@ -169,6 +169,8 @@ def _print_outcome(args: argparse.Namespace, outcome: TrialOutcome, graph: str) 
               f"{outcome.reposition.get('max_position_error_m', math.nan) * 100:.1f} cm")
     if outcome.bag_path:
         print(f"bag         {outcome.bag_path}")
+    if outcome.message:
+        print(f"notes       {outcome.message}")
 
 
 def _plot(args: argparse.Namespace, outcome: TrialOutcome) -> None:

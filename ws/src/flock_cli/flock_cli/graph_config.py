@@ -18,6 +18,7 @@ class GraphConfig:
     record_dir: str = ""
     executor: str = "single"  # the LD host's executor: single (rclpy) or events (experimental C++)
     extra_sim: dict[str, Any] = field(default_factory=dict)  # more ROS parameters of the simulator node
+    extra_manager: dict[str, Any] = field(default_factory=dict)  # more ROS parameters of the trial manager
     ld_processes: int = 1  # processes sharing the LD nodes (robots dealt round-robin)
     solo_robots: tuple[int, ...] = ()  # robots whose LD node runs in a process of its own (e.g. to kill it)
     compose: bool = False  # simulator and trial manager in one process (one executor)
@@ -41,5 +42,7 @@ def ros_args(params: dict[str, Any]) -> list[str]:
             value = "true" if value else "false"
         elif isinstance(value, str):
             value = value if value else "''"
+        elif isinstance(value, (list, tuple)):  # a YAML sequence of one type (numbers as doubles)
+            value = "[" + ", ".join(repr(float(v)) if not isinstance(v, str) else v for v in value) + "]"
         out += ["-p", f"{name}:={value}"]
     return out

@@ -4,7 +4,8 @@ With ``GraphConfig.sensing`` = ``tracker`` the graph adds the synthetic overhead
 (``swarm_sim.camera_node``: it renders the simulator's ``/sim/poses``, in lockstep one frame per
 cycle, in real time at 1/dt Hz) and the tracker (``overhead_tracker.tracker_node``: frames in, every
 robot's sensing and ``/robot_poses`` out, released by the trial manager's go), and the simulator
-publishes physics only. The camera's exact floor calibration is written before either starts (the
+publishes physics only. The simulated camera is monochrome (mono8, a third of a colour frame's bytes)
+and its frames reliable (both ends on one machine can afford repairs). The camera's exact floor calibration is written before either starts (the
 tracker needs it at start-up). With ``foxglove_port`` >= 0 the live view (``lab_view``) runs too.
 """
 from __future__ import annotations
@@ -44,7 +45,7 @@ def lab_commands(config: GraphConfig, robots: int, sim: dict[str, Any]) -> dict[
         calibration = write_calibration(config.world, camera)
         lockstep = config.mode == "lockstep"
         camera_params = dict(common, **camera, rate=1.0 / config.dt, trigger="poses" if lockstep else "timer",
-                             reliable=True)
+                             reliable=True, mono=True)
         tracker_params = dict(common, robots=robots, calibration=str(calibration), reliable_frames=True,
                               marker_mode=camera["marker_mode"], camera_timeout=5.0 if lockstep else 1.0)
         for key in ("robot_model",):

@@ -15,6 +15,7 @@ from __future__ import annotations
 import sys
 from typing import Any
 
+import cv2
 import numpy as np
 from geometry_msgs.msg import PoseArray
 from rcl_interfaces.msg import ParameterDescriptor
@@ -69,6 +70,8 @@ def declare_camera_parameters(node: Node) -> dict[str, Any]:
     declare("seed", 0, int_range("seed of the noise and the dropped frames", 0, 2**31 - 1, True))
     declare("trigger", "timer", text("timer (frames at rate Hz of the node's clock) or poses (a frame of every "
                                      "/sim/poses message, stamped like it: lockstep)", True))
+    declare("mono", False, ParameterDescriptor(description=(
+        "publish mono8 frames (a monochrome tracking camera: a third of the bytes) instead of bgr8"), read_only=True))
     declare("reliable", False, ParameterDescriptor(description=(
         "publish frames reliable (a tracker subscribing reliable gets every frame whole; a best-effort one still "
         "matches) instead of best effort keep last 1, the camera-driver convention"), read_only=True))
@@ -117,6 +120,7 @@ class CameraNode(Node):
         self.image_pub = self.create_publisher(Image, "/camera/image_raw", qos, event_callbacks=QUIET_PUB)
         self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", qos, event_callbacks=QUIET_PUB)
         self.create_subscription(PoseArray, "/sim/poses", self._on_poses, RELIABLE, event_callbacks=QUIET_SUB)
+        self.mono = bool(p["mono"])
         self.trigger = str(p["trigger"])
         if self.trigger not in TRIGGERS:
             raise ValueError(f"trigger must be one of {', '.join(TRIGGERS)}, got '{self.trigger}'")
@@ -150,6 +154,8 @@ class CameraNode(Node):
         if image is None:
             self.dropped += 1
             return
+        if self.mono:
+            image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         self.image_pub.publish(image_to_msg(image, ns, self.frame_id))
         self.info_pub.publish(camera_info_msg(self.calibration, ns, self.frame_id))
 

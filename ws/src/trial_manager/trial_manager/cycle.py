@@ -39,7 +39,7 @@ from flocking_ros.adapter import (
 )
 from flocking_ros.throttle import RateLimitedLog
 
-from .diagnostics_watch import DiagnosticsWatch
+from .source_watch import SourceWatch
 from .errors import TrialError
 from .truth import GroundTruth
 from .waiting import SteadyWait
@@ -63,7 +63,7 @@ class CycleDriver:
         self.status_pub = node.create_publisher(TrialStatus, "/trial/status", RELIABLE, event_callbacks=QUIET_PUB)
         node.create_subscription(PoseArray, ROBOT_POSES, self._on_poses, RELIABLE, event_callbacks=QUIET_SUB)
         node.create_subscription(SimCycle, "/sim/cycle", self._on_sim_cycle, RELIABLE, event_callbacks=QUIET_SUB)
-        self.diagnostics = DiagnosticsWatch(node)
+        self.source = SourceWatch(node)
         self.truth = GroundTruth(node, self.dt_ns)
         self.bad_poses = RateLimitedLog(node.get_logger().warning)
         self.listeners: list[PoseListener] = []  # e.g. the driving repositioner: every /robot_poses message
@@ -76,7 +76,6 @@ class CycleDriver:
         self.last_frame = 0.0  # time.perf_counter() of the last new frame (or of the start)
         self.last_go: CycleGo | None = None
         self.previous = np.empty((0, 3))  # the poses that ended the last cycle (held where not seen)
-        self.unseen_since = np.empty(0)  # per robot: stamp (s) since it is not seen, NaN when seen
         self.causes: list[str] = []  # per robot: why it failed ("" = working)
         self.scored: tuple[np.ndarray, bool] = (np.empty((0, 3)), False)  # the last cycle's frame, and if it had one
         self.stops: list[int] = []  # robots the simulator's watchdog stopped, not yet in the book
@@ -192,7 +191,9 @@ class CycleDriver:
             if cycle == book.step and self.last_go is not None:
                 self.go_pub.publish(self.last_go)  # the same frame again: our answer was lost
             return
-        self.last_frame = time.perf_counter()
+        now = time.perf_counter()
+        self.source.frame(cycle, now - self.last_frame)
+        self.last_frame = now
         self._end_cycles(cycle, stamp, poses)
 
     def _first_frame(self, stamp: int, poses: np.ndarray) -> None:
@@ -200,7 +201,7 @@ class CycleDriver:
         assert self.book is not None
         self.zero_ns = stamp
         self.last_frame = time.perf_counter()
-        self.unseen_since = np.full(self.book.n, np.nan)
+        self.source.start(self.book.n)
         self.previous = poses.copy()
         self.book.mark_start(self.previous)
         self.truth.start(self.book_copy())
@@ -247,13 +248,10 @@ class CycleDriver:
 
     def _check_lost(self, seen: np.ndarray, stamp: int) -> None:
         """Fail each working robot not seen for ``lost_timeout`` s of frame time (cause ``lost``)."""
-        book = self.book
-        assert book is not None
-        t = (stamp - self.zero_ns) / 1e9
-        self.unseen_since = np.where(seen, np.nan, np.where(np.isnan(self.unseen_since), t, self.unseen_since))
+        assert self.book is not None
         limit = float(self.node.get_parameter("lost_timeout").value)
-        for robot in np.flatnonzero(~seen & ~book.failed & (t - self.unseen_since >= limit)):
-            self._fail(int(robot), "lost", stamp)
+        for robot in self.source.newly_lost(seen, (stamp - self.zero_ns) / 1e9, self.book.failed, limit):
+            self._fail(robot, "lost", stamp)
             self.node.get_logger().warning(f"robot {robot} not seen by the pose source for {limit:g} s: failed "
                                            "(cause lost) for the rest of the trial")
 
@@ -288,7 +286,7 @@ class CycleDriver:
         limit = float(self.node.get_parameter("sim_timeout").value)
         if time.perf_counter() - self.last_frame > limit:
             where = f"cycle {self.book.step}" if self.zero_ns >= 0 else "before cycle 0"
-            warning = self.diagnostics.warning
+            warning = self.source.warning
             note = f"; latest diagnostics warning: {warning}" if warning else ""
             self.done.set_result(f"no poses on {ROBOT_POSES} for {limit:g} s ({where}): the simulator, the tracker "
                                  f"or the camera stopped{note}")

@@ -269,8 +269,8 @@ class TrialManager(Node):
         outcome = book.result()
         clamped, rejected = self.cycles.clamped, self.cycles.rejected
         fill_result(result, outcome, clamped, rejected, self.cycles.causes)
-        if goal_handle.is_cancel_requested:
-            result.message = "canceled"
+        result.message = "; ".join((["canceled"] if goal_handle.is_cancel_requested else [])
+                                   + self.cycles.source.notes())
         truth, tracking = self.cycles.truth.result(), self.cycles.truth.tracking()
         result.pose_source, result.reposition = self._pose_source(), json.dumps(reposition)
         result.true_t, result.true_d, result.true_i, result.true_cost = (truth[k] for k in TRUTH_KEYS)

@@ -1,0 +1,104 @@
+"""The simulated lab end to end: renderer -> camera frames -> tracker -> LD nodes -> physics, in lockstep.
+
+A graph with ``sensing`` = ``tracker`` (``flock_cli.graph``): the synthetic overhead camera renders
+every cycle's 1080p frame of the simulator's poses, the tracker finds the position-only markers,
+gives every robot its sensing on the trial manager's go and publishes the poses the trial manager
+scores from. Checked: the trial is scored from the tracker's poses (pose source, frames, no ID
+switches) and agrees with the score from ground truth; a camera that stops aborts the trial with the
+reason and the next trial runs; a tracker restarted mid-trial is reported in the result; a robot the
+tracker loses (an occluder over it) is failed and reported. Every wait is bounded; DDS stays on
+this host (ros_env_factory, offsets 30-31).
+"""
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, Iterator
+
+import pytest
+
+from flocking_core.world.geometry import start_poses
+from flocking_core.world.layout import load_robot, with_robot_count
+
+ROBOTS = 4
+WORLD = "obs1"
+
+
+def _graph(extra_camera: dict[str, Any] | None = None) -> Any:
+    from flock_cli.graph import Graph, GraphConfig
+
+    config = GraphConfig(world=WORLD, robots=ROBOTS, sensing="tracker", camera=extra_camera or {},
+                         extra_manager={"sim_timeout": 6.0, "lost_timeout": 0.5})
+    return Graph(config)
+
+
+@pytest.fixture(scope="module")
+def lab(ros_env_factory: Any) -> Iterator[tuple[Any, Any]]:
+    from trial_manager.client import TrialClient
+
+    with ros_env_factory(30), _graph() as graph, TrialClient(timeout=30.0, lost_after=10.0) as client:
+        client.wait_ready(ROBOTS, timeout=90.0)
+        yield graph, client
+
+
+def test_trial_is_scored_from_the_tracked_poses(lab: tuple[Any, Any]) -> None:
+    _, client = lab
+    outcome = client.run_trial(world=WORLD, theta=0.0, seed=3, timeout=6.0)
+    assert outcome.pose_source == "overhead_tracker"
+    assert outcome.T == pytest.approx(6.0)
+    tracking = outcome.tracking
+    assert tracking is not None and tracking["frames"] >= 55 and tracking["frames_without_truth"] == 0
+    assert tracking["id_switches"] == 0 and tracking["tracks_lost"] == 0
+    assert tracking["position_rmse_mm"] < 10.0
+    assert outcome.true_C == pytest.approx(outcome.C, rel=0.02)
+    assert outcome.D == pytest.approx(outcome.true_D, abs=0.05)
+    assert outcome.reposition == {"mode": "teleport"}
+    assert all(r["failure_cause"] == "" for r in outcome.robots)
+
+
+def test_a_camera_that_stops_aborts_the_trial_and_the_next_one_runs(lab: tuple[Any, Any]) -> None:
+    from trial_manager.client import TrialRejected
+
+    graph, client = lab
+    stop = threading.Timer(2.0, lambda: graph.kill("overhead_camera", restart=False))
+    stop.start()
+    started = time.monotonic()
+    try:
+        with pytest.raises(TrialRejected, match="no poses on /robot_poses for 6 s"):
+            client.run_trial(world=WORLD, theta=0.0, seed=4, timeout=60.0)
+    finally:
+        stop.cancel()
+    assert time.monotonic() - started < 2.0 + 6.0 + 5.0
+    graph.resume("overhead_camera")
+    outcome = client.run_trial(world=WORLD, theta=0.0, seed=5, timeout=3.0)
+    assert outcome.T == pytest.approx(3.0) and outcome.pose_source == "overhead_tracker"
+
+
+def test_a_tracker_restarted_mid_trial_is_reported(lab: tuple[Any, Any]) -> None:
+    graph, client = lab
+    restart = threading.Timer(1.5, lambda: graph.kill("overhead_tracker", restart=True))
+    restart.start()
+    try:
+        outcome = client.run_trial(world=WORLD, theta=0.0, seed=6, timeout=8.0, wall_timeout=120.0)
+    finally:
+        restart.cancel()
+    assert "the pose source was silent for" in outcome.message
+    assert "publisher restarted during the trial" in outcome.message
+    assert outcome.T == pytest.approx(8.0)
+
+
+def test_a_robot_the_tracker_loses_is_failed_and_reported(ros_env_factory: Any) -> None:
+    from trial_manager.client import TrialClient
+
+    seed = 7
+    world = with_robot_count(WORLD, ROBOTS)
+    x, y, _ = start_poses(world, load_robot("moorebot"), seed)[0]
+    occluder = [float(x) - 0.3, float(y) - 0.3, float(x) + 0.3, float(y) + 0.3, 0.0, 1000.0]
+    with ros_env_factory(31), _graph({"occlusion": occluder}) as _, TrialClient(timeout=30.0) as client:
+        client.wait_ready(ROBOTS, timeout=90.0)
+        outcome = client.run_trial(world=WORLD, theta=0.0, seed=seed, timeout=4.0, wall_timeout=120.0)
+    # The occluder hangs above the floor: seen in perspective it hides whoever passes under its image.
+    lost = [r for r in outcome.robots if r["failed"] and r["failure_cause"] in ("lost", "watchdog")]
+    assert lost, outcome.robots
+    assert outcome.tracking is not None and outcome.tracking["tracks_lost"] >= 1
+    assert outcome.failures == len(lost)

@@ -1,0 +1,70 @@
+"""How the pose source fared during a trial: silent gaps, robots it lost, restarts, its diagnostics.
+
+Whatever publishes ``/robot_poses`` (the simulator or the tracker) is watched the same way: a new
+frame after more than ``GAP_S`` wall seconds of silence is a gap (the tracker restarted, the camera
+stalled), a working robot not seen for ``lost_timeout`` s of frame time is lost, and the set of
+``/robot_poses`` publishers at the end of a trial is compared with the one at its start (a restarted
+node has a new endpoint; its dead one may still be listed until its lease ends). ``notes`` turns these into the lines of the trial result's message. The
+latest warning on ``/diagnostics`` is kept to name it when the trial is aborted.
+"""
+from __future__ import annotations
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+
+from flocking_ros.adapter import QUIET_SUB, RELIABLE, ROBOT_POSES
+
+GAP_S = 1.0  # s (wall) of silence that counts as a gap in the pose stream
+
+
+class SourceWatch:
+    """The pose source's health during the running trial of the trial manager ``node``."""
+
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        self.warning = ""  # "name: message" of the latest /diagnostics status at WARN or worse
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, RELIABLE,
+                                 event_callbacks=QUIET_SUB)
+        self.gaps: list[tuple[int, float]] = []  # (cycle, wall s of silence)
+        self.lost: list[tuple[int, float]] = []  # (robot, s of frame time since the trial's start)
+        self.unseen_since = np.empty(0)  # per robot: frame time (s) since when it is not seen, NaN when seen
+        self.publishers: set[bytes] = set()
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
+            if level >= 1:
+                self.warning = f"{status.name}: {status.message}"
+            elif status.name and self.warning.startswith(f"{status.name}:"):
+                self.warning = ""
+
+    def _endpoints(self) -> set[bytes]:
+        return {bytes(info.endpoint_gid) for info in self.node.get_publishers_info_by_topic(ROBOT_POSES)}
+
+    def start(self, robots: int) -> None:
+        """Watch a new trial of ``robots`` robots."""
+        self.gaps, self.lost = [], []
+        self.unseen_since = np.full(robots, np.nan)
+        self.publishers = self._endpoints()
+
+    def frame(self, cycle: int, silence: float) -> None:
+        """A new frame for ``cycle`` came after ``silence`` wall seconds."""
+        if silence > GAP_S:
+            self.gaps.append((cycle, silence))
+
+    def newly_lost(self, seen: np.ndarray, t: float, failed: np.ndarray, limit: float) -> list[int]:
+        """Return the working robots first unseen ``limit`` s ago or more (frame time ``t`` s); they count as lost."""
+        self.unseen_since = np.where(seen, np.nan, np.where(np.isnan(self.unseen_since), t, self.unseen_since))
+        robots = [int(r) for r in np.flatnonzero(~seen & ~failed & (t - self.unseen_since >= limit))]
+        self.lost.extend((r, t) for r in robots)
+        return robots
+
+    def notes(self) -> list[str]:
+        """Return what went wrong with the pose source during the trial, one line each ([] when nothing did)."""
+        lines = [f"the pose source was silent for {wall:.1f} s before cycle {cycle}" for cycle, wall in self.gaps]
+        lines += [f"robot {robot} lost by the pose source at {t:.1f} s (failed, cause lost)" for robot, t in self.lost]
+        now = self._endpoints()
+        if self.publishers and now - self.publishers:  # a dead one may still be listed until its lease ends
+            lines.append(f"the {ROBOT_POSES} publisher restarted during the trial")
+        return lines
