@@ -162,8 +162,8 @@ def _print_outcome(args: argparse.Namespace, outcome: TrialOutcome, graph: str) 
         f"   (from ground truth: C {outcome.true_C:.3f})" if not math.isnan(outcome.true_C) else ""))
     if outcome.tracking:
         track = outcome.tracking
-        print(f"tracking    {track['frames']} frames, {track['id_switches']} ID switches, {track['tracks_lost']} tracks "
-              f"lost, position RMSE {track['position_rmse_mm']:.1f} mm")
+        print(f"tracking    {track['frames']} frames, {track['id_switches']} ID switches, "
+              f"{track['tracks_lost']} tracks lost, position RMSE {track['position_rmse_mm']:.1f} mm")
     if outcome.reposition and outcome.reposition.get("mode") == "drive":
         print(f"reposition  driven in {outcome.reposition.get('elapsed_s', math.nan):.1f} s, worst "
               f"{outcome.reposition.get('max_position_error_m', math.nan) * 100:.1f} cm")

@@ -1,11 +1,11 @@
 """The lab's processes in a simulated graph: the overhead camera and tracker, and the live view.
 
 With ``GraphConfig.sensing`` = ``tracker`` the graph adds the synthetic overhead camera
-(``swarm_sim.camera_node``: it renders the simulator's ``/sim/poses``, in lockstep one frame per
-cycle, in real time at 1/dt Hz) and the tracker (``overhead_tracker.tracker_node``: frames in, every
-robot's sensing and ``/robot_poses`` out, released by the trial manager's go), and the simulator
-publishes physics only. The simulated camera is monochrome (mono8, a third of a colour frame's bytes)
-and its frames reliable (both ends on one machine can afford repairs). The camera's exact floor calibration is written before either starts (the
+(``swarm_sim.camera_node``: it renders the simulator's ``/sim/poses``, in lockstep one frame per cycle, in real
+time at 1/dt Hz) and the tracker (``overhead_tracker.tracker_node``: frames in, every robot's sensing and
+``/robot_poses`` out, released by the trial manager's go), and the simulator publishes physics only. The
+simulated camera is monochrome (mono8, a third of a colour frame's bytes) and its frames reliable (both ends on
+one machine can afford repairs). The camera's exact floor calibration is written before either starts (the
 tracker needs it at start-up). With ``foxglove_port`` >= 0 the live view (``lab_view``) runs too.
 """
 from __future__ import annotations

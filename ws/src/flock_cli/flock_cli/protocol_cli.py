@@ -32,6 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--world", default="real", help="world name or YAML file")
     parser.add_argument("--seed", type=int, default=1, help="trial k of every cell uses seed SEED+k")
     parser.add_argument("--out", default="results/real_protocol", metavar="DIR", help="results folder")
+    parser.add_argument("--sensing", default="sim", choices=("sim", "tracker"),
+                        help="sim: the simulator senses; tracker: the overhead camera and tracker in the loop")
     parser.add_argument("--params", metavar="FILE.yaml", help="fixed LD parameters (N is overridden); "
                         "default LDParams.default()")
     parser.set_defaults(func=cmd_real_protocol)
@@ -50,7 +52,8 @@ def cmd_real_protocol(args: argparse.Namespace) -> int:
     params = load_ld_params(args.params)
     config = rp.ProtocolConfig(n_values=tuple(args.n_values), trials_per_n=args.trials_per_n,
                                thetas=tuple(args.thetas), timeout=args.timeout, backend=args.backend,
-                               world=args.world, params=params, seed=args.seed, out=args.out)
+                               world=args.world, params=params, seed=args.seed, out=args.out,
+                               sensing=args.sensing)
     config.validate()
     check_world(config.world)  # an unknown world is a one-line error before any process starts
     signal.signal(signal.SIGTERM, _terminate)

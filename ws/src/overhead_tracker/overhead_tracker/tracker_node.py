@@ -6,14 +6,14 @@ Input: ``/camera/image_raw`` (sensor_msgs/Image bgr8, rgb8 or mono8) + ``/camera
 homography, see ``flocking_core.vision.camera``) is required: without one, or with a frame or a
 camera_info of another size, every frame is refused (log, diagnostics) and nothing is published.
 
-Per frame (``overhead_tracker.pipeline``): detection, world coordinates, tracking, then
-``/robot_poses`` (PoseArray, world frame, robot k = pose k; a LOST robot's pose is NaN: the poses the
-trial manager scores from, ``flocking_ros.adapter.ROBOT_POSES``), ``/tracker/tracks`` (std_msgs/String
-JSON: stamp_ns, cycle, state per robot 0 TRACKED 1 COASTING 2 LOST, age_s, detections, extra), the sensing of every TRACKED robot through
-``flocking_ros.sensing_io.SensingPublisher`` (the simulator's topics and messages, stamped with the
-frame's capture stamp; IR cast from the tracked poses by ``flocking_core.world.sensing.IrCaster``),
-``/tracker/image_annotated`` (only while someone subscribes) and, once a second, ``/diagnostics``.
-A robot that is not TRACKED gets no sensing, so its LD node runs no new cycle and commands nothing
+Per frame (``overhead_tracker.pipeline``): detection, world coordinates, tracking, then ``/robot_poses``
+(PoseArray, world frame, robot k = pose k; a LOST robot's pose is NaN: the poses the trial manager scores from,
+``flocking_ros.adapter.ROBOT_POSES``), ``/tracker/tracks`` (std_msgs/String JSON: stamp_ns, cycle, state per
+robot 0 TRACKED 1 COASTING 2 LOST, age_s, detections, extra), the sensing of every TRACKED robot through
+``flocking_ros.sensing_io.SensingPublisher`` (the simulator's topics and messages, stamped with the frame's
+capture stamp; IR cast from the tracked poses by ``flocking_core.world.sensing.IrCaster``),
+``/tracker/image_annotated`` (only while someone subscribes) and, once a second, ``/diagnostics``. A robot that
+is not TRACKED gets no sensing, so its LD node runs no new cycle and commands nothing
 new (stopping a robot whose commands went stale is the robot side's job). With ``sensing_gate`` =
 ``go`` (default) a frame's sensing waits for the trial manager's ``/sim/go`` of its stamp and carries
 its cycle (``overhead_tracker.release``): robots get sensing only while a trial runs.

@@ -39,8 +39,8 @@ from flocking_ros.adapter import (
 )
 from flocking_ros.throttle import RateLimitedLog
 
-from .source_watch import SourceWatch
 from .errors import TrialError
+from .source_watch import SourceWatch
 from .truth import GroundTruth
 from .waiting import SteadyWait
 

@@ -1,10 +1,10 @@
 """How the pose source fared during a trial: silent gaps, robots it lost, restarts, its diagnostics.
 
-Whatever publishes ``/robot_poses`` (the simulator or the tracker) is watched the same way: a new
-frame after more than ``GAP_S`` wall seconds of silence is a gap (the tracker restarted, the camera
-stalled), a working robot not seen for ``lost_timeout`` s of frame time is lost, and the set of
-``/robot_poses`` publishers at the end of a trial is compared with the one at its start (a restarted
-node has a new endpoint; its dead one may still be listed until its lease ends). ``notes`` turns these into the lines of the trial result's message. The
+Whatever publishes ``/robot_poses`` (the simulator or the tracker) is watched the same way: a new frame after
+more than ``GAP_S`` wall seconds of silence is a gap (the tracker restarted, the camera stalled), a working
+robot not seen for ``lost_timeout`` s of frame time is lost, and the set of ``/robot_poses`` publishers at the
+end of a trial is compared with the one at its start (a restarted node has a new endpoint; its dead one may
+still be listed until its lease ends). ``notes`` turns these into the lines of the trial result's message. The
 latest warning on ``/diagnostics`` is kept to name it when the trial is aborted.
 """
 from __future__ import annotations
@@ -49,7 +49,7 @@ class SourceWatch:
         self.publishers = self._endpoints()
 
     def frame(self, cycle: int, silence: float) -> None:
-        """A new frame for ``cycle`` came after ``silence`` wall seconds."""
+        """Note a new frame for ``cycle`` that came after ``silence`` wall seconds."""
         if silence > GAP_S:
             self.gaps.append((cycle, silence))
 

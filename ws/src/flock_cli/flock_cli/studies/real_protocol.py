@@ -61,6 +61,7 @@ class ProtocolConfig:
     params: LDParams = field(default_factory=LDParams.default)
     seed: int = 1
     out: str = "results/real_protocol"
+    sensing: str = "sim"  # sim (the simulator's ground truth) or tracker (camera frames -> the overhead tracker)
 
     def validate(self) -> None:
         """Refuse an impossible configuration (ValueError naming the command-line option)."""
@@ -196,7 +197,8 @@ def _bring_up(config: ProtocolConfig, out: Path, ready_timeout: float,
 
     started = time.monotonic()
     env = ros_environment()
-    graph = Graph(GraphConfig(world=config.world, backend=config.backend, log_dir=str(out / "logs"))).start()
+    graph = Graph(GraphConfig(world=config.world, backend=config.backend, log_dir=str(out / "logs"),
+                              sensing=config.sensing)).start()
     client = None
     try:
         client = TrialClient(timeout=60.0)
@@ -221,6 +223,8 @@ def _run_cells(config: ProtocolConfig, client: TrialClient, todo: list[tuple[flo
         record = {"type": "trial", "key": key, "theta": theta, "N": n, "k": k, "seed": seed,
                   "T": outcome.T, "D": outcome.D, "I": outcome.I, "C": outcome.C,
                   "completed": bool(outcome.completed), "failures": int(outcome.failures),
+                  "sensing": outcome.pose_source, "true_C": outcome.true_C,
+                  "id_switches": (outcome.tracking or {}).get("id_switches"),
                   "wall_s": round(outcome.wall_s, 3), "finished_at": time.time()}
         _append(path, record)
         done[key] = record

@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'lab_view'
+
+setup(
+    name=package_name,
+    version='0.2.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='LD Flocking Maintainers',
+    maintainer_email='maintainers@ld-flocking.org',
+    description='A live view of the lab: TF, RViz markers and a Foxglove WebSocket server.',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={
+        'console_scripts': [
+            'lab_view = lab_view.view_node:main',
+        ],
+    },
+)
