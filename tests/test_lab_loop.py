@@ -6,11 +6,15 @@ gives every robot its sensing on the trial manager's go and publishes the poses 
 scores from. Checked: the trial is scored from the tracker's poses (pose source, frames, no ID
 switches) and agrees with the score from ground truth; a camera that stops aborts the trial with the
 reason and the next trial runs; a tracker restarted mid-trial is reported in the result; a robot the
-tracker loses (an occluder over it) is failed and reported. Every wait is bounded; DDS stays on
-this host (ros_env_factory, offsets 30-31).
+tracker loses (an occluder over it) is failed and reported; a real WebSocket client of the live
+view's Foxglove server gets the robots' scene and the annotated camera image during a trial. Every
+wait is bounded; DDS stays on this host (ros_env_factory, offsets 30-31).
 """
 from __future__ import annotations
 
+import json
+import os
+import struct
 import threading
 import time
 from typing import Any, Iterator
@@ -22,13 +26,15 @@ from flocking_core.world.layout import load_robot, with_robot_count
 
 ROBOTS = 4
 WORLD = "obs1"
+FOXGLOVE_PORT = 21000 + os.getpid() % 1000
 
 
 def _graph(extra_camera: dict[str, Any] | None = None) -> Any:
     from flock_cli.graph import Graph, GraphConfig
 
     config = GraphConfig(world=WORLD, robots=ROBOTS, sensing="tracker", camera=extra_camera or {},
-                         extra_manager={"sim_timeout": 6.0, "lost_timeout": 0.5})
+                         extra_manager={"sim_timeout": 6.0, "lost_timeout": 0.5},
+                         foxglove_port=-1 if extra_camera else FOXGLOVE_PORT)
     return Graph(config)
 
 
@@ -54,6 +60,39 @@ def test_trial_is_scored_from_the_tracked_poses(lab: tuple[Any, Any]) -> None:
     assert outcome.D == pytest.approx(outcome.true_D, abs=0.05)
     assert outcome.reposition == {"mode": "teleport"}
     assert all(r["failure_cause"] == "" for r in outcome.robots)
+
+
+def test_the_live_view_serves_a_foxglove_client_during_a_trial(lab: tuple[Any, Any]) -> None:
+    from websockets.sync.client import connect
+    from websockets.typing import Subprotocol
+
+    _, client = lab
+    channels: dict[str, int] = {}
+    got: dict[int, int] = {}  # subscription id -> binary messages received
+    wanted = {"/lab/robots": 1, "/lab/camera": 2}
+    url = f"ws://127.0.0.1:{FOXGLOVE_PORT}"
+    with connect(url, subprotocols=[Subprotocol("foxglove.sdk.v1")], open_timeout=10.0) as ws:
+        deadline = time.monotonic() + 10.0
+        while set(wanted) - set(channels) and time.monotonic() < deadline:
+            message = ws.recv(timeout=1.0)
+            if isinstance(message, str) and json.loads(message).get("op") == "advertise":
+                channels.update({c["topic"]: c["id"] for c in json.loads(message)["channels"]})
+        assert set(wanted) <= set(channels), channels
+        ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+            {"id": sub, "channelId": channels[topic]} for topic, sub in wanted.items()]}))
+        trial = threading.Thread(target=client.run_trial, kwargs={"world": WORLD, "seed": 8, "timeout": 3.0})
+        trial.start()
+        deadline = time.monotonic() + 60.0
+        while (len(got) < len(wanted) or min(got.values()) < 3) and time.monotonic() < deadline:
+            try:
+                message = ws.recv(timeout=0.5)
+            except TimeoutError:
+                continue
+            if isinstance(message, bytes) and message[0] == 1:  # message data: opcode, subscription id, time
+                sub = struct.unpack_from("<I", message, 1)[0]
+                got[sub] = got.get(sub, 0) + 1
+        trial.join(timeout=60.0)
+    assert got.get(1, 0) >= 3 and got.get(2, 0) >= 3, got
 
 
 def test_a_camera_that_stops_aborts_the_trial_and_the_next_one_runs(lab: tuple[Any, Any]) -> None:
