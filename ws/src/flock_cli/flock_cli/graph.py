@@ -31,7 +31,7 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
 
     robots = config.robots or load_world(config.world).robots
     python = sys.executable
-    common = {"use_sim_time": True}
+    common = {"use_sim_time": not config.camera_source}  # a real camera: wall clock, nothing publishes /clock
     sim = dict(common, world=config.world, robots=robots, backend=config.backend, mode=config.mode, dt=config.dt,
                watchdog_timeout=config.watchdog_timeout, sensing=config.sensing, **config.extra_sim)
     if config.sensing == "tracker" and config.mode == "realtime":
@@ -43,7 +43,9 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
         from flock_cli.discovery import parse_endpoint, server_command
 
         commands["discovery_server"] = server_command(*parse_endpoint(config.discovery_server))
-    if config.compose:
+    if config.camera_source:  # a real lab: the tracker on the camera, no simulator
+        commands["trial_manager"] = [python, "-m", "trial_manager.manager_node", *ros_args(manager)]
+    elif config.compose:
         commands["sim_manager"] = [python, "-m", "flock_cli.graph", *ros_args(dict(sim, **manager))]
     else:
         commands.update({

@@ -30,6 +30,8 @@ class GraphConfig:
     sensing: str = "sim"  # sim (the simulator emulates sensing) or tracker (camera -> tracker, flock_cli.lab_graph)
     reposition: str = "teleport"  # teleport (the simulator places robots) or drive (the trial manager drives them)
     camera: dict[str, Any] = field(default_factory=dict)  # more ROS parameters of the synthetic camera (tracker)
+    camera_source: str = ""  # a real camera (cv2.VideoCapture device, file or URL): no simulator, wall clock
+    calibration: str = ""  # the real camera's calibration YAML (flock calibrate), with camera_source
     foxglove_port: int = -1  # >= 0: run the live view (lab_view) with a Foxglove server on this port (0 = any)
 
 

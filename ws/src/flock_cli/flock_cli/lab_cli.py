@@ -4,8 +4,12 @@ It runs, supervised (a process that exits is restarted, ``flock_cli.supervisor``
 SIGTERM or SIGHUP:
   1. ``discovery_server``  a Fast DDS discovery server (``--discovery server``, the default) on
                           ``--listen``:``--port`` (UDP, 0.0.0.0:11811 by default);
-  2. ``swarm_sim``         the simulator in real-time mode (``--time-scale`` simulated s per wall s);
+  2. ``swarm_sim``         the simulator in real-time mode (``--time-scale`` simulated s per wall s), and
+                          with ``--sensing tracker`` the synthetic camera and the tracker;
   3. ``trial_manager``     the trial manager.
+With ``--camera-source SRC --calibration CAL.yaml`` (a real lab) there is no simulator: the tracker
+reads the real camera, every node runs on the wall clock (nothing publishes ``/clock``) and the trial
+manager drives the robots to their start poses between trials.
 The workstation's processes are super clients of the server (they see the whole graph: the trial
 manager and ``TrialClient`` count every robot's endpoints); the robots are plain clients. ``--discovery
 static --peers H1,H2`` uses unicast static peers instead (range LOCALHOST, so nothing goes out by
@@ -47,6 +51,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="the workstation's address as the robots reach it (default: --listen, or this host's)")
     lab.add_argument("--peers", default="", metavar="H1,H2", help="static peers (the robots' addresses)")
     lab.add_argument("--time-scale", type=float, default=1.0, help="simulated seconds per wall second (0.1..20)")
+    lab.add_argument("--camera-source", default="", metavar="SRC",
+                     help="a real lab: the tracker reads this camera (cv2.VideoCapture device index, file or URL); no "
+                     "simulator, wall clock, robots driven between trials (needs --calibration)")
+    lab.add_argument("--calibration", default="", metavar="CAL.yaml", help="the camera's calibration (flock calibrate)")
     lab.add_argument("--local-robots", action="store_true", help="run the LD nodes here too (a one-machine check)")
     lab.add_argument("--record-dir", default="", help="record each trial as an MCAP bag here (+ results.jsonl)")
     lab.add_argument("--log-dir", default="", help="each process's output to <name>.log here (default: inherited)")
@@ -107,6 +115,11 @@ def cmd_lab(args: argparse.Namespace) -> int:
     config.env, config.ld_env, config.include_ld = env, robot_env, args.local_robots
     config.discovery_server, config.log_dir = server, args.log_dir
     config.extra_sim = {"time_scale": args.time_scale} if args.time_scale != 1.0 else {}
+    if args.camera_source:
+        if not args.calibration or not os.path.isfile(args.calibration):
+            raise ValueError(f"--camera-source needs --calibration CAL.yaml (flock calibrate), got '{args.calibration}'")
+        config.camera_source, config.calibration = args.camera_source, os.path.abspath(args.calibration)
+        config.sensing, config.reposition = "tracker", "drive"
     graph = Graph(config).start()
     try:
         robots = _wait_workstation(args)
@@ -128,13 +141,15 @@ def _wait_workstation(args: argparse.Namespace, timeout: float = 120.0) -> int:
     from flocking_core.world.layout import load_world
     from trial_manager.client import TrialClient
 
+    from flocking_ros.adapter import ROBOT_POSES
+
     with TrialClient() as client:
         deadline = time.monotonic() + timeout
         if not client.action.wait_for_server(timeout_sec=timeout):
             raise TimeoutError("the trial manager's /run_trial action server is not available")
-        while client.node.count_publishers("/sim/cycle") < 1:
+        while client.node.count_publishers(ROBOT_POSES) < 1:
             if time.monotonic() > deadline:
-                raise TimeoutError("the simulator does not publish /sim/cycle")
+                raise TimeoutError(f"nothing publishes {ROBOT_POSES} (the simulator or the tracker)")
             client.executor.spin_once(timeout_sec=0.1)
     return args.robots or load_world(args.world).robots
 
@@ -142,7 +157,9 @@ def _wait_workstation(args: argparse.Namespace, timeout: float = 120.0) -> int:
 def _print_robot_commands(args: argparse.Namespace, robots: int, robot_option: str, server: str) -> None:
     """Print what the lab runs and the command each robot must run."""
     where = f"discovery server {server}" if server else f"discovery {args.discovery}"
-    print(f"flock lab: simulator ({args.world}, real time x{args.time_scale:g}) and trial manager up; {where}; "
+    floor = f"tracker on {args.camera_source}" if args.camera_source else \
+        f"simulator ({args.world}, real time x{args.time_scale:g}, sensing {args.sensing})"
+    print(f"flock lab: {floor} and trial manager up; {where}; "
           f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}; Ctrl-C stops the lab", file=sys.stderr)
     if args.local_robots:
         print(f"flock lab: the {robots} LD nodes run here (--local-robots)", file=sys.stderr)

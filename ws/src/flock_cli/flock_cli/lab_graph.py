@@ -39,8 +39,12 @@ def lab_commands(config: GraphConfig, robots: int, sim: dict[str, Any]) -> dict[
     """Return the camera, tracker and live-view processes of ``config`` (``sim``: the simulator's parameters)."""
     python = sys.executable
     commands: dict[str, list[str]] = {}
-    common = {"use_sim_time": True, "world": config.world}
-    if config.sensing == "tracker":
+    common = {"use_sim_time": not config.camera_source, "world": config.world}
+    if config.camera_source:
+        params = dict(common, robots=robots, calibration=config.calibration, source=config.camera_source,
+                      rate=1.0 / config.dt, marker_mode=config.camera.get("marker_mode", "position"))
+        commands["overhead_tracker"] = [python, "-m", "overhead_tracker.tracker_node", *ros_args(params)]
+    elif config.sensing == "tracker":
         camera = dict(CAMERA_DEFAULTS, **config.camera)
         calibration = write_calibration(config.world, camera)
         lockstep = config.mode == "lockstep"
