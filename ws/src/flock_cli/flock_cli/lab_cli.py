@@ -117,7 +117,8 @@ def cmd_lab(args: argparse.Namespace) -> int:
     config.extra_sim = {"time_scale": args.time_scale} if args.time_scale != 1.0 else {}
     if args.camera_source:
         if not args.calibration or not os.path.isfile(args.calibration):
-            raise ValueError(f"--camera-source needs --calibration CAL.yaml (flock calibrate), got '{args.calibration}'")
+            raise ValueError(f"--camera-source needs --calibration CAL.yaml (flock calibrate), got "
+                             f"'{args.calibration}'")
         config.camera_source, config.calibration = args.camera_source, os.path.abspath(args.calibration)
         config.sensing, config.reposition = "tracker", "drive"
     graph = Graph(config).start()
@@ -139,9 +140,8 @@ def _wait_workstation(args: argparse.Namespace, timeout: float = 120.0) -> int:
     import time
 
     from flocking_core.world.layout import load_world
-    from trial_manager.client import TrialClient
-
     from flocking_ros.adapter import ROBOT_POSES
+    from trial_manager.client import TrialClient
 
     with TrialClient() as client:
         deadline = time.monotonic() + timeout
