@@ -95,6 +95,9 @@ def test_end_to_end_trial_and_bag(graph, world_file):
     assert outcome.failures == 0 and len(outcome.robots) == 5
     cycles = int(round(outcome.T / 0.1))
     assert outcome.completed == any(r["reached_goal"] for r in outcome.robots)
+    # scored from the simulator's /robot_poses; the replay on its ground truth agrees to the last bit
+    assert outcome.pose_source == "swarm_sim" and outcome.true_C == outcome.C
+    assert outcome.tracking is not None and outcome.tracking["id_switches"] == 0
 
     bag = Path(outcome.bag_path)
     mcaps = list(bag.glob("*.mcap"))
