@@ -37,7 +37,6 @@ from flocking_ros.adapter import (
     stamp_ns,
     to_stamp,
 )
-from flocking_ros.throttle import RateLimitedLog
 
 from .errors import TrialError
 from .source_watch import SourceWatch
@@ -65,7 +64,6 @@ class CycleDriver:
         node.create_subscription(SimCycle, "/sim/cycle", self._on_sim_cycle, RELIABLE, event_callbacks=QUIET_SUB)
         self.source = SourceWatch(node)
         self.truth = GroundTruth(node, self.dt_ns)
-        self.bad_poses = RateLimitedLog(node.get_logger().warning)
         self.listeners: list[PoseListener] = []  # e.g. the driving repositioner: every /robot_poses message
         self.book: TrialBook | None = None
         self.goal_handle: Any = None
@@ -173,14 +171,14 @@ class CycleDriver:
 
     def _on_poses(self, msg: PoseArray) -> None:
         stamp = stamp_ns(msg.header.stamp)
-        poses = poses_from_pose_array(msg)
+        raw = poses_from_pose_array(msg)
         for listener in self.listeners:
-            listener(stamp, poses)
+            listener(stamp, raw)
         book = self.book
         if book is None or self.done is None or self.done.done():
             return
-        if poses.shape != (book.n, 3):
-            self.bad_poses.emit(f"{ROBOT_POSES} has {poses.shape[0]} poses, the trial has {book.n} robots: ignored")
+        poses = self.source.usable(raw, book.n, book.world.arena_side)
+        if poses is None:
             return
         if self.zero_ns < 0:
             if stamp >= self.start_ns and np.all(np.isfinite(poses)):  # the start: every robot seen

@@ -42,6 +42,7 @@ class DriveToStart:
                                            event_callbacks=QUIET_PUB) for k in range(n)]
         self.repositioner: Repositioner | None = None
         self.targets: np.ndarray | None = None  # start poses still to plan for (None once planned)
+        self.world_side = 0.0  # m: the arena of the drive
         self.finished: Future | None = None
         self.last_frame = 0.0  # time.perf_counter() of the last frame during a drive
         self.last_stamp = 0  # stamp (ns) of the last frame seen during a drive
@@ -59,10 +60,13 @@ class DriveToStart:
                 msg.header.frame_id = f"robot_{k}/base_link"
             pub.publish(msg)
 
-    def _on_frame(self, stamp: int, poses: np.ndarray) -> None:
+    def _on_frame(self, stamp: int, frame: np.ndarray) -> None:
         """One frame during a drive: start the plan at the first one where every robot is seen, then follow it."""
         rep, finished = self.repositioner, self.finished
-        if rep is None or finished is None or finished.done() or poses.shape != (self.n, 3):
+        if rep is None or finished is None or finished.done():
+            return
+        poses = self.cycles.source.usable(frame, self.n, self.world_side)
+        if poses is None:
             return
         self.last_frame, self.last_stamp = time.perf_counter(), stamp
         t = stamp / 1e9
@@ -82,6 +86,7 @@ class DriveToStart:
     async def run(self, world: World, targets: np.ndarray, config: RepositionConfig) -> dict[str, Any]:
         """Drive every robot to ``targets`` (n, 3); the report as a dict. TrialError when they did not get there."""
         self.repositioner = Repositioner(world, self.robot, config)
+        self.world_side = world.arena_side
         self.targets = np.asarray(targets, dtype=np.float64)
         self.finished = Future()
         self.last_frame = time.perf_counter()

@@ -14,8 +14,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
 from flocking_ros.adapter import QUIET_SUB, RELIABLE, ROBOT_POSES
+from flocking_ros.throttle import RateLimitedLog
 
 GAP_S = 1.0  # s (wall) of silence that counts as a gap in the pose stream
+OUTSIDE_M = 1.0  # m: a pose this far outside the arena is not a robot's (a bad message): not seen
 
 
 class SourceWatch:
@@ -30,6 +32,20 @@ class SourceWatch:
         self.lost: list[tuple[int, float]] = []  # (robot, s of frame time since the trial's start)
         self.unseen_since = np.empty(0)  # per robot: frame time (s) since when it is not seen, NaN when seen
         self.publishers: set[bytes] = set()
+        self.bad_poses = RateLimitedLog(node.get_logger().warning)
+
+    def usable(self, poses: np.ndarray, robots: int, side: float) -> np.ndarray | None:
+        """Return ``poses`` (robots, 3) with impossible rows as not seen (NaN), or None for a wrong count."""
+        if poses.shape != (robots, 3):
+            self.bad_poses.emit(f"{ROBOT_POSES} has {poses.shape[0]} poses, the trial has {robots} robots: ignored")
+            return None
+        outside = np.any((poses[:, :2] < -OUTSIDE_M) | (poses[:, :2] > side + OUTSIDE_M), axis=1)
+        if outside.any():
+            self.bad_poses.emit(f"{ROBOT_POSES}: robots {np.flatnonzero(outside).tolist()} are more than "
+                                f"{OUTSIDE_M:g} m outside the {side:g} m arena: taken as not seen")
+            poses = poses.copy()
+            poses[outside] = np.nan
+        return poses
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
