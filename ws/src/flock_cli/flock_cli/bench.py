@@ -10,6 +10,8 @@ import tempfile
 import time
 from typing import Any, Callable
 
+from flock_cli.bench_reposition import add_arguments as add_reposition_arguments
+from flock_cli.bench_reposition import bench_reposition
 from flock_cli.bench_tracker import add_tracker_arguments, bench_tracker
 from flock_cli.lan.bench_lan import add_arguments as add_lan_arguments
 from flock_cli.lan.bench_lan import bench_lan
@@ -146,7 +148,7 @@ def _target(sub: argparse._SubParsersAction, name: str, run: Callable[[argparse.
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add the ``bench`` sub-command and its targets ``engine``, ``optimize``, ``ros``, ``tracker``, ``lan``."""
+    """Add the ``bench`` sub-command: ``engine``, ``optimize``, ``ros``, ``tracker``, ``reposition``, ``lan``."""
     bench = sub.add_parser("bench", help="measure speed and memory; the last line printed is JSON")
     targets = bench.add_subparsers(dest="bench", metavar="TARGET")
     targets.required = True
@@ -169,5 +171,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     tracker = _target(targets, "tracker", bench_tracker,
                       "overhead camera tracker against ground truth: RMSE, ID switches, MOTA, IDF1, frames/s")
     add_tracker_arguments(tracker)
+    reposition = _target(targets, "reposition", bench_reposition,
+                         "drive the robots from a trial's end poses to the next start poses: time, errors, collisions")
+    add_reposition_arguments(reposition)
     lan = _target(targets, "lan", bench_lan, "lab over an emulated lossy radio LAN (network namespaces; root)")
     add_lan_arguments(lan)

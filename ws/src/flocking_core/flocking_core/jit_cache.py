@@ -24,6 +24,8 @@ KERNEL_MODULES = (
     "flocking_core.trial.task",
     "flocking_core.trial.loop",
     "flocking_core.trial.engine",
+    "flocking_core.lab.astar",
+    "flocking_core.lab.smooth",
 )
 
 _configured = False

@@ -27,6 +27,7 @@ def test_a_stop_closes_the_gate_and_old_frames_are_dropped() -> None:
 
 
 def test_gate_always_sends_every_frame_and_bad_gates_are_refused() -> None:
-    assert SensingRelease("always").tracked(1, "x") == -1
+    always: SensingRelease[str] = SensingRelease("always")
+    assert always.tracked(1, "x") == -1
     with pytest.raises(ValueError, match="sensing_gate must be one of go, always"):
         SensingRelease("sometimes")

@@ -16,7 +16,7 @@ One cycle (the order of ``flocking_core.trial.stepper.run_stepped_trial``):
 With ``sensing`` = ``tracker`` the overhead tracker senses instead: step 2 publishes nothing (the
 camera renders the ``/sim/poses`` of each step, the tracker answers the go), a re-send publishes
 ``/sim/poses`` again (a new frame), and in real time the world steps continuously from start-up (robots
-placed at the start poses of seed 0), takes every command and ignores failures: a failed robot's LD
+placed in B, as after a trial), takes every command and ignores failures: a failed robot's LD
 node stops it, as in a lab. Commands of the awaited stamp that come before the cycle's go are kept.
 Watchdog: in lockstep a working robot whose command has not come ``watchdog_timeout`` wall seconds
 after its inputs were published is stopped for good and reported in ``SimCycle.stopped`` (the
@@ -94,8 +94,8 @@ class SimNode(Node):
         period = self.clocking.timer_period(self.dt, float(value("resend_after").value),
                                             float(value("time_scale").value))
         self.create_timer(period, self._on_timer, clock=self.steady)
-        if self.continuous:
-            self._start_trial(start_poses(self.world, self.robot, 0), 0)
+        if self.continuous:  # the floor at start-up: the robots stand in B, as after a trial
+            self._start_trial(start_poses(self.world, self.robot, 0, area="goal"), 0)
         self.get_logger().info(f"world {self.world.name}, {self.n} robots, backend {self.backend_name}, "
                                f"{self.mode}{' (continuous)' if self.continuous else ''}, sensing "
                                f"{self.sensing_source}, dt {self.dt} s, {self.robot.base} base")

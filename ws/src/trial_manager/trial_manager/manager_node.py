@@ -122,6 +122,9 @@ class TrialManager(Node):
         self.declare_parameter("reposition_timeout", 90.0, float_range(
             "drive: give up when the robots are not at their start poses after this many s of frame time", 1.0,
             3600.0))
+        self.declare_parameter("reposition_latency", 0.3, float_range(
+            "drive: s from a command leaving to a tracked pose that shows it (camera, tracker, network); driving "
+            "predicts the poses on by this much (0.3 s held 0-0.3 s of real delay)", 0.0, 2.0))
         self.declare_parameter("robot_model", "moorebot", text("robot model name or YAML path (drive: its base)",
                                                                read_only=True))
         self.declare_parameter("feedback_every", 10, int_range(

@@ -56,6 +56,7 @@ async def to_start(node: Any, spec: TrialSpec, world: World, name: str) -> tuple
     from flocking_core.lab.reposition import RepositionConfig
 
     targets = start_poses(world, node.driver.robot, int(spec.seed))
-    config = RepositionConfig(timeout_s=float(node.get_parameter("reposition_timeout").value))
+    config = RepositionConfig(timeout_s=float(node.get_parameter("reposition_timeout").value),
+                              latency_s=float(node.get_parameter("reposition_latency").value))
     report = await node.driver.run(world, targets, config)
     return node.driver.last_stamp + 1, report

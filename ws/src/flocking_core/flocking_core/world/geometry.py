@@ -270,12 +270,15 @@ def sample_start_poses(seed: int, area: np.ndarray, n: int, radius: float, clear
     return True
 
 
-def start_poses(world, robot, seed: int, clearance: float = START_CLEARANCE) -> np.ndarray:
-    """Random non-overlapping start poses (n, 3) = (x, y, heading) inside A; deterministic in seed."""
+def start_poses(world, robot, seed: int, clearance: float = START_CLEARANCE, area: str = "start") -> np.ndarray:
+    """Random non-overlapping start poses (n, 3) = (x, y, heading) inside A; deterministic in seed.
+
+    ``area`` "goal" samples them in B instead (where robots stand after a trial).
+    """
     n = world.robots
     px = np.zeros(n)
     py = np.zeros(n)
     heading = np.zeros(n)
-    if not sample_start_poses(int(seed), world.area_array("start"), n, robot.radius, clearance, px, py, heading):
-        raise ValueError(f"the {n} robots of world '{world.name}' do not fit in its start area")
+    if not sample_start_poses(int(seed), world.area_array(area), n, robot.radius, clearance, px, py, heading):
+        raise ValueError(f"the {n} robots of world '{world.name}' do not fit in its {area} area")
     return np.stack([px, py, heading], axis=1)
