@@ -22,6 +22,7 @@ from rclpy.task import Future
 
 from flocking_core.lab.reposition import RepositionConfig, Repositioner, RepositionError
 from flocking_core.ld.actuation import wheels_to_twist
+from flocking_core.world.geometry import start_poses
 from flocking_core.world.layout import World
 from flocking_interfaces.msg import WheelSpeeds
 from flocking_ros.adapter import QUIET_PUB, RELIABLE, ROBOT_POSES, to_stamp
@@ -29,6 +30,8 @@ from flocking_ros.adapter import QUIET_PUB, RELIABLE, ROBOT_POSES, to_stamp
 from .cycle import CycleDriver
 from .errors import TrialError
 from .waiting import SteadyWait
+
+NO_PLAN = "no plan to the start poses"
 
 
 class DriveToStart:
@@ -76,7 +79,7 @@ class DriveToStart:
             try:
                 rep.start(poses, self.targets, t)
             except RepositionError as error:
-                finished.set_result(f"no plan to the start poses: {error}")
+                finished.set_result(f"{NO_PLAN}: {error}")
                 return
             self.targets = None
         self._send(rep.step(t, poses), stamp)
@@ -84,7 +87,25 @@ class DriveToStart:
             finished.set_result("")
 
     async def run(self, world: World, targets: np.ndarray, config: RepositionConfig) -> dict[str, Any]:
-        """Drive every robot to ``targets`` (n, 3); the report as a dict. TrialError when they did not get there."""
+        """Drive every robot to ``targets`` (n, 3); the report as a dict. TrialError when they did not get there.
+
+        When no plan to the targets exists (robots packed among the targets, e.g. in A after an aborted
+        trial), they are driven to a staging layout in B first (``staged`` in the report).
+        """
+        message, report = await self._drive(world, targets, config)
+        if message.startswith(NO_PLAN):
+            stage = start_poses(world, self.robot, 0, area="goal")
+            staged, first = await self._drive(world, stage, config)
+            if not staged and first.get("success", False):
+                message, report = await self._drive(world, targets, config)
+                report["staged"] = {"elapsed_s": first.get("elapsed_s"), "why": message or "no direct plan"}
+        report["mode"] = "drive"
+        if message or not report.get("success", False):
+            raise TrialError(f"repositioning failed: {message or report.get('message', 'unknown reason')}")
+        return report
+
+    async def _drive(self, world: World, targets: np.ndarray, config: RepositionConfig) -> tuple[str, dict[str, Any]]:
+        """One drive to ``targets``: ("" or why it stopped early, the repositioner's report)."""
         self.repositioner = Repositioner(world, self.robot, config)
         self.world_side = world.arena_side
         self.targets = np.asarray(targets, dtype=np.float64)
@@ -98,11 +119,7 @@ class DriveToStart:
             self.node.destroy_timer(guard)
             self.cycles.listeners.remove(self._on_frame)
             self._send(np.zeros((self.n, 2)), self.last_stamp)
-        report = self.repositioner.report.as_dict() if self.repositioner.done else {}
-        report["mode"] = "drive"
-        if message or not report.get("success", False):
-            raise TrialError(f"repositioning failed: {message or report.get('message', 'unknown reason')}")
-        return report
+        return message, self.repositioner.report.as_dict() if self.repositioner.done else {}
 
     def _check(self) -> None:
         """Give up when no frame came for ``sim_timeout`` wall seconds."""
