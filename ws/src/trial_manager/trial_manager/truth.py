@@ -44,6 +44,7 @@ class GroundTruth:
         self.queue: deque[tuple[str, int, np.ndarray, bool, np.ndarray, np.ndarray]] = deque()
         self.frames: list[tuple[np.ndarray, np.ndarray]] = []  # (scored poses, true poses) per cycle
         self.missing = 0  # cycles without a true pose
+        self.identical = True  # every scored frame so far is the ground truth itself (sensing sim)
 
     def _on_poses(self, msg: PoseArray) -> None:
         self.poses[stamp_ns(msg.header.stamp)] = poses_from_pose_array(msg)
@@ -64,6 +65,7 @@ class GroundTruth:
         self.book, self.previous = book, None
         self.queue.clear()
         self.frames, self.missing = [], 0
+        self.identical = True  # every scored frame so far is the ground truth itself (sensing sim)
 
     def record(self, kind: str, stamp: int, scored: np.ndarray, frame: bool, main: TrialBook) -> None:
         """Queue one scored cycle: ``kind`` first (cycle 0 begun), cycle (ended, next begun) or end (ended).
@@ -111,6 +113,7 @@ class GroundTruth:
             book.end_cycle(self.previous, truth)
         if frame and truth is not None:
             self.frames.append((scored, truth))
+            self.identical = self.identical and np.array_equal(scored, truth)
         self.previous = truth
         if kind != "end":
             book.failed[:] = failed
@@ -131,13 +134,18 @@ class GroundTruth:
         if self.book is None or not self.frames:
             return None
         n = self.frames[0][1].shape[0]
+        if self.identical:  # scored from ground truth: nothing to score (and motmetrics costs ~0.7 ms a frame)
+            return {"frames": len(self.frames), "position_rmse_mm": 0.0, "heading_rmse_deg": 0.0, "id_switches": 0,
+                    "mota": 1.0, "idf1": 1.0, "tracks_lost": 0, "lost_track_frames": 0, "coasting_track_frames": 0,
+                    "extra_detections": 0, "swapped_track_frames": 0, "frames_without_truth": self.missing,
+                    "identical_to_truth": True}
         scorer = TrackingScorer(n)
         for scored, truth in self.frames:
             seen = np.all(np.isfinite(scored), axis=1)
             state = np.where(seen, TRACKED, LOST).astype(np.int64)
             scorer.add(truth, TrackFrame(0.0, scored, state, np.zeros(n), np.zeros(n, dtype=np.int64), 0))
         score = scorer.score().as_dict()
-        score["frames_without_truth"] = self.missing
+        score.update(frames_without_truth=self.missing, identical_to_truth=False)
         return score
 
 
