@@ -2,7 +2,7 @@
 
 Lockstep: after publishing a cycle's inputs wait until every working robot has answered with a
 command stamped for that cycle, then step. A robot still silent ``resend_after`` wall seconds after
-the inputs went out gets its inputs again (once per cycle); one still silent ``watchdog_timeout``
+the inputs went out gets its inputs again (and again every ``resend_after``); one still silent ``watchdog_timeout``
 s after is stopped for good (reported in the next ``SimCycle.stopped``) and the cycle steps. A command
 stamped for the awaited cycle that comes before the cycle's go (the tracker senses from the frame of
 the step's poses and may be quicker than the go reaches this node) is kept and counts as the answer.
@@ -55,7 +55,7 @@ class Lockstep:
         self.sim = sim
         self.pending: set[int] = set()  # working robots whose command for this cycle has not come
         self.published_at = 0.0  # perf_counter (s) of the current cycle's input publication
-        self.resent = False  # the current cycle's late inputs were re-sent
+        self.resends = 0  # times the current cycle's late inputs were re-sent
         self.early: dict[int, np.ndarray] = {}  # answers stamped for the awaited cycle, come before its go
 
     @staticmethod
@@ -76,7 +76,7 @@ class Lockstep:
         """Await the working robots' commands: the cycle's inputs went out at ``published_at`` (perf_counter s)."""
         sim = self.sim
         self.published_at = published_at
-        self.resent = False
+        self.resends = 0
         self.pending = {i for i in range(sim.n) if not sim.failed[i]}
         for robot, wheels in self.early.items():
             if robot in self.pending:
@@ -115,9 +115,9 @@ class Lockstep:
             sim.watchdog_stop(sorted(self.pending), late)
             self.pending.clear()
             sim.step()
-        elif late > resend and not self.resent:
+        elif late > resend * (self.resends + 1):  # again every resend_after: a re-sent frame may be lost too
             sim.sense_and_publish(only=set(self.pending))
-            self.resent = True
+            self.resends += 1
 
 
 class Realtime:

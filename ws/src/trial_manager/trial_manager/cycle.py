@@ -1,17 +1,13 @@
 """The running trial, driven cycle by cycle by the poses it is scored from (``/robot_poses``).
 
-Whoever publishes ``/robot_poses`` (the simulator from ground truth, the tracker from camera frames)
-paces the trial: the first message at or after the trial's start in which every robot is seen is
-cycle 0, each later one ends a cycle (its cycle is its stamp's offset from cycle 0; a repeat is
-answered again, cycles skipped in real time are ended without motion). Per frame: the simulator
-watchdog's stops (``/sim/cycle``), robots unseen for ``lost_timeout`` s failed (cause ``lost``, held
-where last seen), the cycle ended in the core's ``TrialBook``, ``/trial/status`` and feedback every
-``feedback_every`` cycles, the next cycle's failures (injected, then random, on ``/trial/failures``),
-the spread, and the go on ``/sim/go`` (the simulator steps, the tracker releases the frame's
-sensing). No new frame for ``sim_timeout`` wall s aborts the trial, naming the latest ``/diagnostics``
-warning; ``heartbeat`` keeps ``/trial/status`` going at least every ``HEARTBEAT`` wall s. With ground
-truth on ``/sim/poses`` the trial is scored from it too (``trial_manager.truth``); the simulator's
-per-robot counts of clamped and rejected commands are kept from the last tick.
+Whoever publishes ``/robot_poses`` (simulator or tracker) paces the trial: the first message at or
+after the start that sees every robot is cycle 0; each later one ends a cycle (its offset from cycle
+0 in cycles; a repeat is answered again; cycles skipped in real time end without motion). Per frame:
+the simulator watchdog's stops, robots unseen for ``lost_timeout`` s failed (cause ``lost``), the
+``TrialBook`` cycle, status and feedback, the next cycle's failures (injected, then random), the
+spread, and the go on ``/sim/go``. No frame for ``sim_timeout`` wall s aborts the trial (naming the
+latest ``/diagnostics`` warning); ``heartbeat`` keeps ``/trial/status`` going. With ground truth on
+``/sim/poses`` the trial is scored from it too (``trial_manager.truth``).
 """
 from __future__ import annotations
 
@@ -45,6 +41,7 @@ from .waiting import SteadyWait
 
 WATCHDOG_PERIOD = 0.2  # s (wall) between two checks of the source watchdog
 HEARTBEAT = 0.5  # s (wall): /trial/status at least this often while a trial runs
+START_MATCH_M = 0.15  # m: a teleported trial starts with a frame that sees every robot this near its placed pose
 
 PoseListener = Callable[[int, np.ndarray], None]  # (stamp ns, poses (n, 3) NaN = not seen)
 
@@ -70,6 +67,7 @@ class CycleDriver:
         self.injected: list[int] = []  # robots to fail at the next cycle, in request order
         self.done: Future | None = None  # result: "" when the trial ended, else why it was aborted
         self.start_ns = 0  # the first frame stamped at or after this is cycle 0 (ns)
+        self.placed: np.ndarray | None = None  # the teleported start poses (n, 3), None when driven
         self.zero_ns = -1  # stamp of cycle 0 (ns); -1 before it came
         self.last_frame = 0.0  # time.perf_counter() of the last new frame (or of the start)
         self.last_go: CycleGo | None = None
@@ -81,8 +79,11 @@ class CycleDriver:
         self.clamped: list[int] = []  # per robot: commands the simulator clipped (the trial's last tick)
         self.rejected: list[int] = []  # per robot: commands the simulator ignored (not finite)
 
-    async def drive(self, book: TrialBook, start_ns: int, goal_handle: Any) -> float:
+    async def drive(self, book: TrialBook, start_ns: int, goal_handle: Any, placed: np.ndarray | None = None) -> float:
         """Run ``book`` from the first frame stamped at or after ``start_ns`` until it ends; its wall time (s).
+
+        With ``placed`` (n, 3, the teleported poses) cycle 0 is the first such frame that sees every robot
+        within ``START_MATCH_M`` of them (a tracker's frame of the old tracks does not start a trial).
 
         Raises TrialError when the source watchdog aborts the trial.
         """
@@ -90,7 +91,7 @@ class CycleDriver:
         self.causes, self.stops = [""] * book.n, []
         self.done = Future()
         self.book, self.goal_handle = book, goal_handle
-        self.start_ns, self.zero_ns = start_ns, -1
+        self.start_ns, self.zero_ns, self.placed = start_ns, -1, placed
         wall_start = self.last_frame = time.perf_counter()
         watchdog = self.wait.timer(WATCHDOG_PERIOD, self._check_source)
         try:
@@ -181,7 +182,7 @@ class CycleDriver:
         if poses is None:
             return
         if self.zero_ns < 0:
-            if stamp >= self.start_ns and np.all(np.isfinite(poses)):  # the start: every robot seen
+            if stamp >= self.start_ns and self._at_start(poses):
                 self._first_frame(stamp, poses)
             return
         cycle = int(round((stamp - self.zero_ns) / self.dt_ns))
@@ -194,6 +195,12 @@ class CycleDriver:
         self.last_frame = now
         self._end_cycles(cycle, stamp, poses)
 
+    def _at_start(self, poses: np.ndarray) -> bool:
+        """Whether a frame sees every robot (at its teleported pose, if any): cycle 0 of the trial."""
+        if not np.all(np.isfinite(poses)):
+            return False
+        return self.placed is None or bool(np.all(np.hypot(*(poses[:, :2] - self.placed[:, :2]).T) <= START_MATCH_M))
+
     def _first_frame(self, stamp: int, poses: np.ndarray) -> None:
         """Cycle 0: the trial's start poses (every robot seen)."""
         assert self.book is not None
@@ -202,13 +209,10 @@ class CycleDriver:
         self.source.start(self.book.n)
         self.previous = poses.copy()
         self.book.mark_start(self.previous)
-        self.truth.start(self.book_copy())
+        self.truth.start(TrialBook(self.book.world, self.book.spec, self.dt, self.book.task))  # the true score
         self.scored = (poses, True)
         self._begin(self.previous, stamp, 0)
 
-    def book_copy(self) -> TrialBook | None:
-        """Return a fresh book of the running trial's world and spec (for the true score)."""
-        return None if self.book is None else TrialBook(self.book.world, self.book.spec, self.dt, self.book.task)
 
     def _end_cycles(self, cycle: int, stamp: int, poses: np.ndarray) -> None:
         """End every cycle up to ``cycle`` (the skipped ones without motion) with the frame ``poses``."""

@@ -264,11 +264,11 @@ class TrialManager(Node):
         record_dir = self.get_parameter("record_dir").value
         if record_dir:
             self.recorder.start(Path(record_dir), f"{world.name}_seed{spec.seed}")
-        start_ns, reposition = await to_start(self, spec, world, name)
+        start_ns, placed, reposition = await to_start(self, spec, world, name)
         self.trials += 1
         book = TrialBook(world, spec, self.dt)
         self.theta_changes = []
-        wall = await self.cycles.drive(book, start_ns, goal_handle)
+        wall = await self.cycles.drive(book, start_ns, goal_handle, placed)
         outcome = book.result()
         clamped, rejected = self.cycles.clamped, self.cycles.rejected
         fill_result(result, outcome, clamped, rejected, self.cycles.causes)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from flocking_core.trial.spec import TrialSpec
 from flocking_core.world.geometry import start_poses
 from flocking_core.world.layout import World, load_robot
@@ -32,8 +34,8 @@ def make_driver(node: Any, robots: int) -> Any:
     return DriveToStart(node, node.wait, node.cycles, load_robot(node.get_parameter("robot_model").value), robots)
 
 
-async def teleport(node: Any, spec: TrialSpec, world: World, name: str) -> int:
-    """Have the simulator place the robots at the trial's start poses; return their stamp (ns)."""
+async def teleport(node: Any, spec: TrialSpec, world: World, name: str) -> tuple[int, np.ndarray]:
+    """Have the simulator place the robots at the trial's start poses; return their stamp (ns) and them (n, 3)."""
     if not await node.wait.service_ready(node.sim_reposition):
         raise TrialError("the simulator's /swarm_sim/reposition service is not available")
     try:
@@ -46,17 +48,23 @@ async def teleport(node: Any, spec: TrialSpec, world: World, name: str) -> int:
     poses = poses_from_pose_array(answer.poses)
     if poses.shape[0] != world.robots:
         raise TrialError(f"the simulator has {poses.shape[0]} robots, the trial needs {world.robots}")
-    return stamp_ns(answer.poses.header.stamp)
+    return stamp_ns(answer.poses.header.stamp), poses
 
 
-async def to_start(node: Any, spec: TrialSpec, world: World, name: str) -> tuple[int, dict[str, Any]]:
-    """Get the robots of ``node`` (the trial manager) to the start poses; return the trial's first stamp and how."""
+async def to_start(node: Any, spec: TrialSpec, world: World,
+                   name: str) -> tuple[int, np.ndarray | None, dict[str, Any]]:
+    """Get the robots of ``node`` (the trial manager) to the start poses.
+
+    Returns the trial's first stamp (ns), the poses the robots were placed at (teleport; None when
+    driven) and how they got there.
+    """
     if node.driver is None:
-        return await teleport(node, spec, world, name), {"mode": "teleport"}
+        stamp, placed = await teleport(node, spec, world, name)
+        return stamp, placed, {"mode": "teleport"}
     from flocking_core.lab.reposition import RepositionConfig
 
     targets = start_poses(world, node.driver.robot, int(spec.seed))
     config = RepositionConfig(timeout_s=float(node.get_parameter("reposition_timeout").value),
                               latency_s=float(node.get_parameter("reposition_latency").value))
     report = await node.driver.run(world, targets, config)
-    return node.driver.last_stamp + 1, report
+    return node.driver.last_stamp + 1, None, report
