@@ -76,7 +76,7 @@ def test_message_fields():
     assert _fields(msg.LdParameters) == {
         k: "double" for k in ("v", "n", "c", "m", "k0", "k1", "k2", "p")}
     assert _fields(msg.RobotOutcome) == {
-        "robot_id": "uint32", "failed": "boolean", "failure_time": "double",
+        "robot_id": "uint32", "failed": "boolean", "failure_time": "double", "failure_cause": "string",
         "reached_goal": "boolean", "goal_time": "double", "path_length": "double",
         "clamped_commands": "uint32", "rejected_commands": "uint32"}
     assert _fields(msg.SimCycle) == {
@@ -105,7 +105,8 @@ def test_action_and_service_fields():
         "t": "double", "d": "double", "i": "double", "cost": "double",
         "completed": "boolean", "failures": "uint32",
         "robots": "sequence<flocking_interfaces/RobotOutcome>",
-        "bag_path": "string", "message": "string"}
+        "bag_path": "string", "message": "string", "pose_source": "string", "true_t": "double",
+        "true_d": "double", "true_i": "double", "true_cost": "double", "tracking": "string", "reposition": "string"}
     assert _fields(RunTrial.Feedback) == {
         "sim_time": "double", "robots_in_goal": "uint32", "failures": "uint32",
         "working": "uint32"}
