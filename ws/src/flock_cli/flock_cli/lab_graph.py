@@ -10,6 +10,7 @@ tracker needs it at start-up). With ``foxglove_port`` >= 0 the live view (``lab_
 """
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -31,7 +32,9 @@ def write_calibration(world: str, camera: dict[str, Any]) -> Path:
                                 float(camera["tilt_deg"]), float(camera["mount_height"]), k1=float(camera["k1"]))
     path = Path(tempfile.gettempdir()) / (f"flock_calibration_{loaded.name}_{camera['width']}x{camera['height']}_"
                                           f"{camera['tilt_deg']}_{camera['mount_height']}_{camera['k1']}.yaml")
-    save_calibration(Calibration.from_camera(model), str(path))
+    partial = path.with_name(f"{path.name}.{os.getpid()}")  # graphs started side by side write the same file
+    save_calibration(Calibration.from_camera(model), str(partial))
+    os.replace(partial, path)
     return path
 
 
@@ -52,12 +55,13 @@ def lab_commands(config: GraphConfig, robots: int, sim: dict[str, Any]) -> dict[
                              reliable=True, mono=True)
         tracker_params = dict(common, robots=robots, calibration=str(calibration), reliable_frames=True,
                               marker_mode=camera["marker_mode"], camera_timeout=5.0 if lockstep else 1.0)
-        for key in ("robot_model",):
-            if key in sim:
-                camera_params[key] = tracker_params[key] = sim[key]
+        if "robot_model" in sim:
+            camera_params["robot_model"] = tracker_params["robot_model"] = sim["robot_model"]
         commands["overhead_camera"] = [python, "-m", "swarm_sim.camera_node", *ros_args(camera_params)]
         commands["overhead_tracker"] = [python, "-m", "overhead_tracker.tracker_node", *ros_args(tracker_params)]
     if config.foxglove_port >= 0:
         view = dict(common, robots=robots, foxglove=True, foxglove_port=config.foxglove_port)
+        if "robot_model" in sim:
+            view["robot_model"] = sim["robot_model"]
         commands["lab_view"] = [python, "-m", "lab_view.view_node", *ros_args(view)]
     return commands

@@ -2,13 +2,14 @@
 
 Subscribes to ``/sim/poses`` (geometry_msgs/PoseArray, world frame, reliable) and, with ``trigger`` =
 ``timer`` (a lab camera, real time), at ``rate`` Hz of the node's clock (simulated time when
-``use_sim_time``) renders the latest poses; with ``trigger`` = ``poses`` (lockstep studies) it renders
-every pose message at once, stamped with the message's stamp (one frame per simulated cycle). It renders with
-``flocking_core.vision.render.Renderer`` and publishes ``/camera/image_raw`` (sensor_msgs/Image,
-bgr8) and ``/camera/camera_info`` (sensor_msgs/CameraInfo) with the same stamp (the render time),
-both with sensor QoS. Velocities for the motion blur are the differences of the last two pose
-messages. A dropped frame publishes neither message. With ``calibration_out`` set, the exact floor
-calibration of the camera is written there at start-up, for the tracker.
+``use_sim_time``) renders the latest poses; with ``trigger`` = ``poses`` (lockstep studies) it renders every
+pose message at once, stamped with the message's stamp (one frame per simulated cycle). It renders with
+``flocking_core.vision.render.Renderer`` and publishes ``/camera/image_raw`` (sensor_msgs/Image, bgr8, or
+mono8 with ``mono``) and ``/camera/camera_info`` (sensor_msgs/CameraInfo) with the same stamp (the render
+time), both with sensor QoS (reliable with ``reliable``, as in the simulated lab). Velocities for the motion
+blur are the differences of the last two pose messages. A dropped frame publishes neither message. With
+``calibration_out`` set, the exact floor calibration of the camera is written there at start-up, for the
+tracker.
 """
 from __future__ import annotations
 

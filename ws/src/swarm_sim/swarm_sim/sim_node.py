@@ -7,6 +7,7 @@ ir, odom}`` (sensor QoS, ``flocking_ros.sensing_io``) and the poses the trial ma
 ``/robot_<k>/cmd_vel``, geometry_msgs/Twist) and to the trial manager's ``/sim/go``; serves
 ``/swarm_sim/reposition``. Every command goes through the actuator limits of ``swarm_sim.commands`` (non-finite:
 ignored; too fast: clipped; both counted in ``SimCycle``).
+
 One cycle (the order of ``flocking_core.trial.stepper.run_stepped_trial``):
   1. ``/sim/go`` for the cycle arrives (the trial manager applied failures and the spread);
   2. sense (``emulate_range_bearing`` + the backend's IR) and publish every robot's inputs;

@@ -213,7 +213,6 @@ class CycleDriver:
         self.scored = (poses, True)
         self._begin(self.previous, stamp, 0)
 
-
     def _end_cycles(self, cycle: int, stamp: int, poses: np.ndarray) -> None:
         """End every cycle up to ``cycle`` (the skipped ones without motion) with the frame ``poses``."""
         book = self.book
