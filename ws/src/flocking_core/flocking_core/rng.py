@@ -19,6 +19,7 @@ STREAM_START = 1
 STREAM_FAILURE = 2
 STREAM_RANGE_NOISE = 3
 STREAM_BEARING_NOISE = 4
+STREAM_SPREAD = 5  # pairs drawn for a sampled spread (BatchEngine spread_pairs)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

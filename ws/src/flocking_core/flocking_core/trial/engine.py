@@ -25,6 +25,7 @@ from flocking_core.trial.loop import (
     R_T,
     RESULT_SIZE,
     begin_cycle,
+    begin_cycle_points,
     end_cycle,
     mark_start,
     score_trial,
@@ -33,15 +34,21 @@ from flocking_core.trial.loop import (
 )
 from flocking_core.trial.spec import SpecError, TrialResult, TrialSpec
 from flocking_core.trial.task import TaskConfig, timeout_steps
-from flocking_core.world.geometry import START_CLEARANCE, build_proximity_grid, sample_start_poses, segments_to_boxes
+from flocking_core.world.cell_contacts import drive_step_cells
+from flocking_core.world.cell_sensing import cast_ir_cells, sense_neighbours_cells
+from flocking_core.world.cells import cells_build, new_cells
+from flocking_core.world.geometry import build_proximity_grid, segments_to_boxes
 from flocking_core.world.kinematics import drive_step
 from flocking_core.world.layout import RobotModel, World, load_robot, load_world
-from flocking_core.world.sensing import SENSOR_RANGE, cast_ir, goal_vector, sense_neighbours
+from flocking_core.world.sensing import SENSOR_RANGE, cast_ir, goal_vector, pairwise_d2, sense_neighbours
+from flocking_core.world.start import START_CLEARANCE, check_fit, sample_start_poses
+
+CELL_ROBOTS = 64  # robots from which BatchEngine uses cell lists by default (measured crossover: docs/SCALE.md)
 
 
 @njit(cache=True, error_model="numpy")
 def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, controller: int,
-                   range_noise: float, bearing_noise: float, n: int,
+                   range_noise: float, bearing_noise: float, n: int, cells: bool, spread_pairs: int,
                    side: float, start_area: np.ndarray, goal_area: np.ndarray, goal_x: float, goal_y: float,
                    cylinders: np.ndarray, boxes: np.ndarray, ir_grid: np.ndarray, contact_grid: np.ndarray,
                    robot: np.ndarray, ir_cos: np.ndarray,
@@ -56,7 +63,10 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
     stays in this function, because a function that passes arrays on to other functions
     (``sense_neighbours``, ``cast_ir``, ...) makes numba reference-count its array arguments at
     every call (measured: a few per cent of the engine's speed each). The rules it calls are
-    inlined (``inline="always"``) for the same reason.
+    inlined (``inline="always"``) for the same reason. With ``cells`` the neighbour search, the
+    IR casts, the contacts and the spread run over cell lists (``flocking_core.world.cells``):
+    identical results, O(n) memory. ``spread_pairs`` > 0 estimates the spread I of a cycle from
+    that many random pairs once there are more working pairs (changes I and C; 0: exact, default).
     """
     radius, wheel_base, max_wheel, ir_min, ir_max, ir_trigger, avoid_speed = (
         robot[0], robot[1], robot[2], robot[3], robot[4], robot[5], robot[6])
@@ -77,7 +87,13 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
     sin_h = np.empty(n)
     left = np.zeros(n)
     right = np.zeros(n)
-    d2 = np.empty((n, n))
+    d2 = np.empty((1, 1) if cells else (n, n))
+    m = n if cells else 1
+    head_s, links_s = new_cells(m)  # the grid of the sensing
+    head_c, links_c = new_cells(m)  # the grid of the contacts
+    near = np.zeros(m, dtype=np.int64)
+    working = np.zeros(n, dtype=np.int64)
+    pushed = np.zeros(m, dtype=np.bool_)
     order = np.zeros(max(n, 1), dtype=np.int64)
     ranges = np.zeros(max(n, 1))
     bear_x = np.zeros(max(n, 1))
@@ -88,6 +104,7 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
     noisy = range_noise > 0.0 or bearing_noise > 0.0
     limit = n if (noisy or controller == CONTROLLER_BOIDS) else int(params[1])
     sense_range = SENSOR_RANGE if noisy else params[3]
+    cell_side = max(sense_range, 2.0 * radius + ir_trigger)
     fail_step[:] = -1
     goal_step[:] = -1
     path[:] = 0.0
@@ -98,7 +115,15 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
     while not trial_over(step, max_steps, n_entered, goal_count):
         if record:
             _record(trajectory, step, px, py, heading)
-        new, spread = begin_cycle(seed, step, period_steps, theta, failure_cap, px, py, failed, fail_step, d2)
+        if cells or spread_pairs > 0:
+            new, spread = begin_cycle_points(seed, step, period_steps, theta, failure_cap, px, py, failed, fail_step,
+                                             spread_pairs, working)
+            if cells:
+                cells_build(px, py, cell_side, head_s, links_s)
+            else:
+                pairwise_d2(px, py, d2)
+        else:
+            new, spread = begin_cycle(seed, step, period_steps, theta, failure_cap, px, py, failed, fail_step, d2)
         failures += new
         spread_sum += spread
         for i in range(n):
@@ -112,20 +137,33 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
                 left[i] = 0.0
                 right[i] = 0.0
                 continue
-            count = sense_neighbours(i, px, py, cos_h, sin_h, d2, sense_range, limit, range_noise,
-                                     bearing_noise, seed, step, order, ranges, bear_x, bear_y)
+            if cells:
+                count = sense_neighbours_cells(i, px, py, cos_h, sin_h, sense_range, limit, range_noise, bearing_noise,
+                                               seed, step, cell_side, head_s, links_s, order, ranges, bear_x, bear_y)
+            else:
+                count = sense_neighbours(i, px, py, cos_h, sin_h, d2, sense_range, limit, range_noise,
+                                         bearing_noise, seed, step, order, ranges, bear_x, bear_y)
             if controller == CONTROLLER_BOIDS:
                 for k in range(count):
                     j = order[k]
                     head_x[k] = cos_h[j] * cos_h[i] + sin_h[j] * sin_h[i]
                     head_y[k] = sin_h[j] * cos_h[i] - cos_h[j] * sin_h[i]
             gx, gy = goal_vector(px[i], py[i], cos_h[i], sin_h[i], goal_x, goal_y)
-            cast_ir(i, px, py, cos_h, sin_h, d2, radius, ir_cos, ir_sin, ir_trigger, ir_min, ir_max,
-                    side, cylinders, boxes, ir_grid, ir)
+            if cells:
+                cast_ir_cells(i, px, py, cos_h, sin_h, radius, ir_cos, ir_sin, ir_trigger, ir_min, ir_max, side,
+                              cylinders, boxes, ir_grid, cell_side, head_s, links_s, near, ir)
+            else:
+                cast_ir(i, px, py, cos_h, sin_h, d2, radius, ir_cos, ir_sin, ir_trigger, ir_min, ir_max,
+                        side, cylinders, boxes, ir_grid, ir)
             left[i], right[i] = controller_update(state, i, px[i], py[i], heading[i], params, count, ranges, bear_x,
                                                   bear_y, head_x, head_y, gx, gy, ir, ir_left, ir_front, ir_trigger,
                                                   avoid_speed, max_wheel, controller, hold_spin)
-        drive_step(px, py, heading, left, right, movable, wheel_base, radius, side, cylinders, boxes, contact_grid, dt)
+        if cells:
+            drive_step_cells(px, py, heading, left, right, movable, wheel_base, radius, side, cylinders, boxes,
+                             contact_grid, dt, head_c, links_c, near, pushed)
+        else:
+            drive_step(px, py, heading, left, right, movable, wheel_base, radius, side, cylinders, boxes,
+                       contact_grid, dt)
         step += 1
         n_entered += end_cycle(step, before_x, before_y, px, py, failed, goal_area, path, entered, goal_step)
     if record:
@@ -145,7 +183,8 @@ def _record(trajectory: np.ndarray, step: int, px: np.ndarray, py: np.ndarray, h
 @njit(parallel=True, cache=True, error_model="numpy")
 def _run_batch(params: np.ndarray, theta: np.ndarray, seeds: np.ndarray, max_steps: np.ndarray,
                controller: np.ndarray, noise: np.ndarray, record_slot: np.ndarray, trajectories: np.ndarray,
-               n: int, side: float, start_area: np.ndarray, goal_area: np.ndarray, goal_x: float, goal_y: float,
+               n: int, cells: bool, spread_pairs: int, side: float, start_area: np.ndarray, goal_area: np.ndarray,
+               goal_x: float, goal_y: float,
                cylinders: np.ndarray, boxes: np.ndarray, ir_grid: np.ndarray, contact_grid: np.ndarray,
                robot: np.ndarray, ir_cos: np.ndarray, ir_sin: np.ndarray, ir_left: np.ndarray, ir_front: np.ndarray,
                dt: float, period_steps: int, failure_cap: int, goal_count: int, weights: np.ndarray,
@@ -156,7 +195,8 @@ def _run_batch(params: np.ndarray, theta: np.ndarray, seeds: np.ndarray, max_ste
         record = slot >= 0
         trajectory = trajectories[max(slot, 0)]
         simulate_trial(params[k], theta[k], seeds[k], max_steps[k], controller[k], noise[k, 0], noise[k, 1], n,
-                       side, start_area, goal_area, goal_x, goal_y, cylinders, boxes, ir_grid, contact_grid,
+                       cells, spread_pairs, side, start_area, goal_area, goal_x, goal_y, cylinders, boxes, ir_grid,
+                       contact_grid,
                        robot, ir_cos, ir_sin, ir_left, ir_front, dt, period_steps, failure_cap, goal_count, weights,
                        record, trajectory, results[k], fail_step[k], goal_step[k], path[k])
 
@@ -172,11 +212,19 @@ class BatchEngine:
     """Simulates many independent trials of one world; see the module docstring."""
 
     def __init__(self, world: World | str, robot: RobotModel | str = "moorebot", dt: float = 0.1,
-                 task: TaskConfig | None = None, threads: int | None = None, chunk_size: int = 2) -> None:
+                 task: TaskConfig | None = None, threads: int | None = None, chunk_size: int = 2,
+                 cells: bool | None = None, spread_pairs: int = 0) -> None:
+        """Set up one world; ``cells`` (None: from CELL_ROBOTS on) and ``spread_pairs`` as in ``simulate_trial``."""
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 1e-3 <= dt <= 1.0):
             raise SpecError(f"dt must be in [0.001, 1] s, got {dt!r}")
         self.world = load_world(world)
         self.robot = load_robot(robot)
+        if isinstance(spread_pairs, bool) or not isinstance(spread_pairs, int) or not 0 <= spread_pairs <= 1 << 20:
+            raise SpecError(f"spread_pairs must be an integer in [0, 2^20], got {spread_pairs!r}")
+        self.cells = bool(self.world.robots >= CELL_ROBOTS if cells is None else cells)
+        self.spread_pairs = spread_pairs
+        check_fit(self.world.robots, self.world.area_array("start"), self.robot.radius, START_CLEARANCE,
+                  f"world '{self.world.name}'", error=SpecError)
         self.dt = float(dt)
         self.task = task or TaskConfig()
         self.threads = threads
@@ -241,7 +289,8 @@ class BatchEngine:
         try:
             with numba.parallel_chunksize(self.chunk_size):
                 _run_batch(params, theta, seeds, max_steps, controller, noise, record_slot, trajectories, n,
-                           self.world.arena_side, self.world.area_array("start"), self.world.area_array("goal"),
+                           self.cells, self.spread_pairs, self.world.arena_side, self.world.area_array("start"),
+                           self.world.area_array("goal"),
                            goal_x, goal_y, self.world.cylinders, self._boxes, self._ir_grid, self._contact_grid,
                            self._robot, self._ir_cos, self._ir_sin, self._ir_left, self._ir_front, self.dt,
                            self._period_steps, self.task.failure_cap(n), self.task.goal_count(n),

@@ -20,7 +20,14 @@ import numpy as np
 from numba import njit
 
 from flocking_core.trial.spec import Trajectory, TrialResult
-from flocking_core.trial.task import draw_failures, in_area, mean_success_path, mean_working_distance, trial_cost
+from flocking_core.trial.task import (
+    draw_failures,
+    in_area,
+    mean_success_path,
+    mean_working_distance,
+    spread_of_points,
+    trial_cost,
+)
 from flocking_core.world.sensing import pairwise_d2
 
 # Columns of a trial's result row.
@@ -54,6 +61,15 @@ def begin_cycle(seed: int, step: int, period_steps: int, theta: float, cap: int,
     new = draw_failures(seed, step, period_steps, theta, cap, failed, fail_step)
     pairwise_d2(px, py, d2)
     return new, mean_working_distance(d2, failed)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def begin_cycle_points(seed: int, step: int, period_steps: int, theta: float, cap: int, px: np.ndarray,
+                       py: np.ndarray, failed: np.ndarray, fail_step: np.ndarray, pairs: int,
+                       working: np.ndarray) -> tuple[int, float]:
+    """``begin_cycle`` without the (n, n) distances: the spread by ``task.spread_of_points`` (exact for pairs = 0)."""
+    new = draw_failures(seed, step, period_steps, theta, cap, failed, fail_step)
+    return new, spread_of_points(seed, step, px, py, failed, pairs, working)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from flocking_core.rng import STREAM_FAILURE, uniform
+from flocking_core.rng import STREAM_FAILURE, STREAM_SPREAD, uniform
 from flocking_core.trial.spec import SpecError
 
 
@@ -89,11 +89,22 @@ def draw_failures(seed: int, step: int, period_steps: int, theta: float, cap: in
         budget -= 1 if failed[i] else 0
     new = 0
     for i in range(robots):
-        if new < budget and not failed[i] and uniform(seed, STREAM_FAILURE, period * 4096 + i) < theta:
+        draw = uniform(seed, STREAM_FAILURE, failure_counter(failed.shape[0], period, i)) if new < budget else 1.0
+        if not failed[i] and draw < theta:
             failed[i] = True
             fail_step[i] = step
             new += 1
     return new
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def failure_counter(n: int, period: int, i: int) -> int:
+    """Return the failure draw counter of robot ``i`` in failure period ``period`` of a swarm of ``n`` robots.
+
+    Up to 4,096 robots: period * 4096 + i (the first layout, kept so that every seed keeps its
+    trial); above: period * 2^24 + i (up to 2^24 robots).
+    """
+    return period * 4096 + i if n <= 4096 else period * 16_777_216 + i
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -118,6 +129,47 @@ def mean_working_distance(d2: np.ndarray, failed: np.ndarray) -> float:
         total += row
     pairs = working * (working - 1) // 2
     return total / pairs if pairs > 0 else 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def spread_of_points(seed: int, step: int, px: np.ndarray, py: np.ndarray, failed: np.ndarray, pairs: int,
+                     working: np.ndarray) -> float:
+    """Spread (m) of the working robots at (px, py) without a distance matrix; ``working`` (n,) is scratch.
+
+    ``pairs`` = 0, or at least the number of working pairs: exactly ``mean_working_distance`` (the
+    same sums in the same order). Otherwise the mean over ``pairs`` pairs of distinct working
+    robots drawn uniformly (stream ``STREAM_SPREAD``, fresh every cycle): an unbiased estimate in
+    O(pairs) instead of O(n^2).
+    """
+    n = failed.shape[0]
+    count = 0
+    for i in range(n):
+        if not failed[i]:
+            working[count] = i
+            count += 1
+    if pairs <= 0 or count * (count - 1) // 2 <= pairs:
+        total = 0.0
+        for i in range(n):
+            if failed[i]:
+                continue
+            row = 0.0
+            for j in range(i + 1, n):
+                ddx = px[j] - px[i]
+                ddy = py[j] - py[i]
+                row += math.sqrt(ddx * ddx + ddy * ddy) * (0.0 if failed[j] else 1.0)
+            total += row
+        all_pairs = count * (count - 1) // 2
+        return total / all_pairs if all_pairs > 0 else 0.0
+    total = 0.0
+    base = step * 2 * pairs
+    for k in range(pairs):
+        a = int(uniform(seed, STREAM_SPREAD, base + 2 * k) * count)
+        b = int(uniform(seed, STREAM_SPREAD, base + 2 * k + 1) * (count - 1))
+        b += 1 if b >= a else 0
+        ddx = px[working[b]] - px[working[a]]
+        ddy = py[working[b]] - py[working[a]]
+        total += math.sqrt(ddx * ddx + ddy * ddy)
+    return total / pairs
 
 
 @njit(cache=True, error_model="numpy")

@@ -1,4 +1,4 @@
-"""World geometry: ray casts, disc contacts and start-pose sampling (numba, world frame, metres).
+"""World geometry: ray casts and disc contacts (numba, world frame, metres); start poses live in ``start``.
 
 Obstacles are cylinders ``(x, y, radius)`` and oriented boxes built from barrier segments
 ``(cx, cy, ux, uy, half_length, half_thickness)``; the arena walls are x = 0, y = 0, x = L, y = L.
@@ -15,11 +15,12 @@ import math
 import numpy as np
 from numba import njit
 
-from flocking_core.rng import STREAM_START, uniform
+from flocking_core.world.start import START_CLEARANCE as START_CLEARANCE  # re-exported: start poses moved
+from flocking_core.world.start import sample_start_poses as sample_start_poses
+from flocking_core.world.start import start_poses as start_poses
 
 INF = math.inf
 GRID_CELL = 0.1  # m
-START_CLEARANCE = 0.02  # m: minimum gap between robots at the start
 WALL_BIT = 62
 ALL_OBSTACLES = -1  # a mask with every bit set
 
@@ -235,50 +236,3 @@ def resolve_contacts(px: np.ndarray, py: np.ndarray, movable: np.ndarray, radius
             if pushed[i]:
                 px[i], py[i] = push_out_of_obstacles(px[i], py[i], radius, side, cylinders, boxes, grid)
                 pushed[i] = False
-
-
-@njit(cache=True, error_model="numpy")
-def sample_start_poses(seed: int, area: np.ndarray, n: int, radius: float, clearance: float,
-                       px: np.ndarray, py: np.ndarray, heading: np.ndarray) -> bool:
-    """Random non-overlapping positions and random headings inside ``area`` (x0, y0, x1, y1).
-
-    Deterministic in ``seed``. Returns False if the robots do not fit after many attempts.
-    """
-    width = area[2] - area[0] - 2.0 * radius
-    height = area[3] - area[1] - 2.0 * radius
-    min_d2 = (2.0 * radius + clearance) ** 2
-    counter = 0
-    for i in range(n):
-        placed = False
-        for _ in range(10000):
-            x = area[0] + radius + uniform(seed, STREAM_START, counter) * width
-            y = area[1] + radius + uniform(seed, STREAM_START, counter + 1) * height
-            counter += 2
-            ok = True
-            for j in range(i):
-                if (x - px[j]) ** 2 + (y - py[j]) ** 2 < min_d2:
-                    ok = False
-                    break
-            if ok:
-                px[i] = x
-                py[i] = y
-                placed = True
-                break
-        if not placed:
-            return False
-        heading[i] = math.pi - 2.0 * math.pi * uniform(seed, STREAM_START, 1_000_000_000 + i)
-    return True
-
-
-def start_poses(world, robot, seed: int, clearance: float = START_CLEARANCE, area: str = "start") -> np.ndarray:
-    """Random non-overlapping start poses (n, 3) = (x, y, heading) inside A; deterministic in seed.
-
-    ``area`` "goal" samples them in B instead (where robots stand after a trial).
-    """
-    n = world.robots
-    px = np.zeros(n)
-    py = np.zeros(n)
-    heading = np.zeros(n)
-    if not sample_start_poses(int(seed), world.area_array(area), n, robot.radius, clearance, px, py, heading):
-        raise ValueError(f"the {n} robots of world '{world.name}' do not fit in its {area} area")
-    return np.stack([px, py, heading], axis=1)

@@ -14,8 +14,14 @@ import numpy as np
 from flocking_core.checks import ModelError, mapping, number, package_dir, point, read_yaml, require, resolve_data_file
 from flocking_core.ld.robot import RobotModel, load_robot, robot_from_dict
 
+# The most robots a world may hold: the counter layouts of the random draws (failures, sensing
+# noise) give every robot its own draws up to 2^20 robots; memory and time grow linearly on the
+# engine's cell-list path (docs/SCALE.md).
+MAX_WORLD_ROBOTS = 1 << 20
+MAX_ARENA_SIDE = 500.0  # m: the obstacle proximity grids (0.1 m cells, int64) take 8 * (side / 0.1)^2 bytes each
+
 __all__ = ["World", "WorldError", "RobotModel", "load_world", "load_robot", "list_worlds", "world_from_dict",
-           "robot_from_dict", "with_robot_count"]
+           "robot_from_dict", "with_robot_count", "MAX_WORLD_ROBOTS"]
 
 
 class WorldError(ModelError):
@@ -85,10 +91,10 @@ def _world_from_dict(data: Any, source: str) -> World:
     name = require(data, "name", source)
     if not isinstance(name, str) or not name:
         raise WorldError(f"{source}: name: expected a non-empty string, got {name!r}")
-    side = number(require(data, "arena_side", source), f"{source}: arena_side", 0.5, 100.0)
+    side = number(require(data, "arena_side", source), f"{source}: arena_side", 0.5, MAX_ARENA_SIDE)
     robots = require(data, "robots", source)
-    if isinstance(robots, bool) or not isinstance(robots, int) or not 1 <= robots <= 200:
-        raise WorldError(f"{source}: robots: expected an integer in [1, 200], got {robots!r}")
+    if isinstance(robots, bool) or not isinstance(robots, int) or not 1 <= robots <= MAX_WORLD_ROBOTS:
+        raise WorldError(f"{source}: robots: expected an integer in [1, {MAX_WORLD_ROBOTS}], got {robots!r}")
     start = _area(require(data, "start_area", source), f"{source}: start_area", side)
     goal = _area(require(data, "goal_area", source), f"{source}: goal_area", side)
 

@@ -77,6 +77,28 @@ def sense_neighbours(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, 
             ranges[slot] = dj
         if count < limit:
             count += 1
+    neighbour_bearings(i, px, py, cos_h, sin_h, count, range_noise, bearing_noise, seed, step, order, ranges,
+                       bear_x, bear_y)
+    return count
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def noise_counter(n: int, step: int, i: int, slot: int) -> int:
+    """Return the noise draw counter of (step, robot i, neighbour slot) in a swarm of ``n`` robots.
+
+    Up to MAX_ROBOTS robots: (step * MAX_ROBOTS + i) * MAX_ROBOTS + slot (the first layout, kept so
+    that every seed keeps its trial); above: step << 40 | i << 20 | slot (up to 2^20 robots, 2^22 steps).
+    """
+    if n <= MAX_ROBOTS:
+        return (step * MAX_ROBOTS + i) * MAX_ROBOTS + slot
+    return (step << 40) | (i << 20) | slot
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def neighbour_bearings(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray, count: int,
+                       range_noise: float, bearing_noise: float, seed: int, step: int, order: np.ndarray,
+                       ranges: np.ndarray, bear_x: np.ndarray, bear_y: np.ndarray) -> None:
+    """Turn the first ``count`` squared ranges (m^2) of robot ``i``'s neighbours ``order`` into range and bearing."""
     c = cos_h[i]
     s = sin_h[i]
     for slot in range(count):
@@ -87,7 +109,7 @@ def sense_neighbours(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, 
         bx = (c * wx + s * wy) / r
         by = (-s * wx + c * wy) / r
         if range_noise > 0.0 or bearing_noise > 0.0:
-            counter = (step * MAX_ROBOTS + i) * MAX_ROBOTS + slot
+            counter = noise_counter(px.shape[0], step, i, slot)
             r = max(r + range_noise * normal(seed, STREAM_RANGE_NOISE, counter), 0.0)
             if bearing_noise > 0.0:
                 delta = bearing_noise * normal(seed, STREAM_BEARING_NOISE, counter)
@@ -97,7 +119,6 @@ def sense_neighbours(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, 
         ranges[slot] = r
         bear_x[slot] = bx
         bear_y[slot] = by
-    return count
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -135,31 +156,59 @@ def cast_ir(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np
         return
     c = cos_h[i]
     s = sin_h[i]
-    n_cyl = cylinders.shape[0]
-    # Each candidate obstacle is culled once, then tested against every ray; out[] holds the best hits.
-    for k in range(n_sensors):
+    ir_walls(x, y, c, s, mask, radius, ir_cos, ir_sin, side, out)
+    if near_robot:
+        for j in range(px.shape[0]):
+            if j != i and d2[i, j] < robot_reach2:
+                ir_robot(x, y, c, s, radius, ir_cos, ir_sin, px[j], py[j], out)
+    ir_obstacles(x, y, c, s, mask, radius, ir_cos, ir_sin, cylinders, boxes, out)
+    ir_clamp(cast_range, min_range, max_range, out)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def ir_walls(x: float, y: float, c: float, s: float, mask: int, radius: float, ir_cos: np.ndarray,
+             ir_sin: np.ndarray, side: float, out: np.ndarray) -> None:
+    """Start the casts of a robot at (x, y) heading (c, s): out[k] = the ray's distance to the walls, or inf."""
+    for k in range(ir_cos.shape[0]):
         out[k] = INF
         if mask & (1 << WALL_BIT):
             dx, dy, ox, oy = _ray(x, y, c, s, radius, ir_cos[k], ir_sin[k])
             out[k] = ray_walls(ox, oy, dx, dy, side)
-    if near_robot:
-        for j in range(px.shape[0]):
-            if j != i and d2[i, j] < robot_reach2:
-                for k in range(n_sensors):
-                    dx, dy, ox, oy = _ray(x, y, c, s, radius, ir_cos[k], ir_sin[k])
-                    out[k] = min(out[k], ray_circle(ox, oy, dx, dy, px[j], py[j], radius))
-    if mask != 0:
-        for q in range(n_cyl):
-            if mask & obstacle_bit(q):
-                for k in range(n_sensors):
-                    dx, dy, ox, oy = _ray(x, y, c, s, radius, ir_cos[k], ir_sin[k])
-                    out[k] = min(out[k], ray_circle(ox, oy, dx, dy, cylinders[q, 0], cylinders[q, 1], cylinders[q, 2]))
-        for b in range(boxes.shape[0]):
-            if mask & obstacle_bit(n_cyl + b):
-                for k in range(n_sensors):
-                    dx, dy, ox, oy = _ray(x, y, c, s, radius, ir_cos[k], ir_sin[k])
-                    out[k] = min(out[k], ray_box(ox, oy, dx, dy, boxes[b]))
-    for k in range(n_sensors):
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def ir_robot(x: float, y: float, c: float, s: float, radius: float, ir_cos: np.ndarray, ir_sin: np.ndarray,
+             qx: float, qy: float, out: np.ndarray) -> None:
+    """Lower each ray's best hit ``out[k]`` (m) to its distance to another robot's disc at (qx, qy)."""
+    for k in range(ir_cos.shape[0]):
+        dx, dy, ox, oy = _ray(x, y, c, s, radius, ir_cos[k], ir_sin[k])
+        out[k] = min(out[k], ray_circle(ox, oy, dx, dy, qx, qy, radius))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def ir_obstacles(x: float, y: float, c: float, s: float, mask: int, radius: float, ir_cos: np.ndarray,
+                 ir_sin: np.ndarray, cylinders: np.ndarray, boxes: np.ndarray, out: np.ndarray) -> None:
+    """Lower each ray's best hit ``out[k]`` (m) to its distance to the cylinders and boxes that ``mask`` lists."""
+    if mask == 0:
+        return
+    n_cyl = cylinders.shape[0]
+    n_sensors = ir_cos.shape[0]
+    for q in range(n_cyl):
+        if mask & obstacle_bit(q):
+            for k in range(n_sensors):
+                dx, dy, ox, oy = _ray(x, y, c, s, radius, ir_cos[k], ir_sin[k])
+                out[k] = min(out[k], ray_circle(ox, oy, dx, dy, cylinders[q, 0], cylinders[q, 1], cylinders[q, 2]))
+    for b in range(boxes.shape[0]):
+        if mask & obstacle_bit(n_cyl + b):
+            for k in range(n_sensors):
+                dx, dy, ox, oy = _ray(x, y, c, s, radius, ir_cos[k], ir_sin[k])
+                out[k] = min(out[k], ray_box(ox, oy, dx, dy, boxes[b]))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def ir_clamp(cast_range: float, min_range: float, max_range: float, out: np.ndarray) -> None:
+    """Turn best hits (m from the rim) into readings: clamped to [min_range, max_range], max_range past cast_range."""
+    for k in range(out.shape[0]):
         out[k] = min(max(out[k], min_range), max_range) if out[k] <= cast_range else max_range
 
 

@@ -1,0 +1,101 @@
+"""``flock bench scale``: robot-steps/s of the batch engine against swarm size, at constant density.
+
+World of n robots: an open square arena of side 6.7 m * sqrt(n / 10) (the paper's arena and
+robot density at n = 10), start area A of side 1.5 m * sqrt(n / 10) in one corner, goal area B
+of the same size in the opposite corner, no obstacles. Each size runs on one thread: one trial
+from 1,000 robots up, and enough trials (different seeds) below it for about 2,000 robots in all,
+so that the timing is measurable; each size is timed ``repeats`` times, medians printed. The
+direct path (the (n, n) distance loops) is timed beside the cell lists up to ``direct_max`` robots,
+in the same process, which gives the crossover. The last line printed is JSON.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+from flocking_core.ld.params import LDParams
+from flocking_core.trial.task import F_DEFAULT_THETA
+from flocking_core.world.layout import World, world_from_dict
+
+BASE_SIDE = 6.7  # m: the paper's arena at 10 robots
+BASE_AREA = 1.5  # m: its start and goal areas
+BASE_ROBOTS = 10
+
+
+def scaled_world(robots: int) -> World:
+    """Return the open world of ``robots`` robots at the paper's density (see the module docstring)."""
+    scale = math.sqrt(robots / BASE_ROBOTS)
+    side = round(BASE_SIDE * scale, 3)
+    area = round(BASE_AREA * scale, 3)
+    return world_from_dict({"name": f"open{robots}", "arena_side": side, "robots": robots,
+                            "start_area": {"corner": [0.0, 0.0], "size": area},
+                            "goal_area": {"corner": [side - area, side - area], "size": area}},
+                           source=f"<scaled world of {robots} robots>")
+
+
+def time_size(robots: int, cells: bool, timeout: float, repeats: int, seed: int, spread_pairs: int,
+              theta: float) -> dict[str, Any]:
+    """Time trials of ``robots`` robots on one thread; returns the medians and the trials' figures."""
+    from flocking_core.trial.engine import BatchEngine
+    from flocking_core.trial.spec import TrialSpec
+
+    engine = BatchEngine(scaled_world(robots), threads=1, cells=cells, spread_pairs=spread_pairs)
+    engine.run([TrialSpec(seed=seed, timeout=0.5)])  # compile (or load the cache) outside the timing
+    count = max(1, 2000 // robots)
+    specs = [TrialSpec(params=LDParams.default(), theta=theta, seed=seed + k, timeout=timeout) for k in range(count)]
+    rates, walls = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        results = engine.run(specs)
+        wall = time.perf_counter() - start
+        steps = sum(int(round(r.T / engine.dt)) for r in results)
+        rates.append(steps * robots / wall)
+        walls.append(wall)
+    wall = statistics.median(walls)
+    sim = sum(r.T for r in results)
+    return {"robots": robots, "cells": cells, "trials": count, "robot_steps_per_s": statistics.median(rates),
+            "realtime_factor": sim / wall, "wall_s_median": wall, "simulated_s": sim,
+            "cost": [r.C for r in results][:3],
+            "entered": [int((~np.isnan(r.entered_at)).sum()) for r in results][:3]}
+
+
+def bench_scale(args: argparse.Namespace) -> dict[str, Any]:
+    """``flock bench scale``: every size with cell lists (and the direct loops up to --direct-max robots)."""
+    from flocking_core.ld.controller import STATE_SIZE
+    from flocking_core.world.cells import LINK_SIZE, table_size
+
+    rows = []
+    for robots in args.robots:
+        for cells in (True, False) if robots <= args.direct_max else (True,):
+            row = time_size(robots, cells, args.timeout, args.repeats, args.seed, args.spread_pairs, args.theta)
+            rows.append(row)
+            print(f"  {robots:6d} robots, {'cells ' if cells else 'direct'}: {row['robot_steps_per_s'] / 1e6:6.2f} M "
+                  f"robot-steps/s, {row['realtime_factor']:8.1f} x real time", flush=True)
+    celled = {row["robots"]: row for row in rows if row["cells"]}
+    small, large = min(celled), max(celled)
+    # the kernel's arrays per robot on the cell path: 9 pose/command floats, the controller state, 6 neighbour
+    # slots, 2 cell lists (links + buckets), scratch, 3 outputs (float64/int64), 5 flags
+    scratch = 8 * (9 + STATE_SIZE + 6 + 2 * LINK_SIZE + 2 * table_size(large) / large + 1 + 3) + 5
+    return {
+        "sizes": rows, "threads": 1, "timeout_s": args.timeout, "spread_pairs": args.spread_pairs,
+        "theta": args.theta, "repeats": args.repeats,
+        "ratio_smallest_over_largest": celled[small]["robot_steps_per_s"] / celled[large]["robot_steps_per_s"],
+        "largest_realtime_factor": celled[large]["realtime_factor"], "kernel_bytes_per_robot_approx": scratch,
+    }
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``flock bench scale``."""
+    parser.add_argument("--robots", type=int, nargs="+", default=[10, 100, 1000, 10000], help="swarm sizes")
+    parser.add_argument("--timeout", type=float, default=60.0, help="simulated seconds of each trial")
+    parser.add_argument("--repeats", type=int, default=3, help="timings of each size; medians are printed")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--theta", type=float, default=F_DEFAULT_THETA)
+    parser.add_argument("--spread-pairs", type=int, default=4096,
+                        help="random pairs for the spread I of a cycle (0: every pair, exact; O(n^2))")
+    parser.add_argument("--direct-max", type=int, default=1000, help="also time the direct loops up to this size")
