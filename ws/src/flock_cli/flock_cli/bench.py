@@ -12,6 +12,8 @@ from typing import Any, Callable
 
 from flock_cli.bench_reposition import add_arguments as add_reposition_arguments
 from flock_cli.bench_reposition import bench_reposition
+from flock_cli.bench_scale import add_arguments as add_scale_arguments
+from flock_cli.bench_scale import bench_scale
 from flock_cli.bench_tracker import add_tracker_arguments, bench_tracker
 from flock_cli.lan.bench_lan import add_arguments as add_lan_arguments
 from flock_cli.lan.bench_lan import bench_lan
@@ -176,3 +178,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_reposition_arguments(reposition)
     lan = _target(targets, "lan", bench_lan, "lab over an emulated lossy radio LAN (network namespaces; root)")
     add_lan_arguments(lan)
+    scale = _target(targets, "scale", bench_scale,
+                    "robot-steps/s of the batch engine against swarm size (10 to 10,000 robots, constant density)")
+    add_scale_arguments(scale)
