@@ -13,7 +13,7 @@ tool() {
 }
 RUFF="$(tool ruff)" || { echo "lint.sh: ruff not found (bash scripts/setup.sh installs it)" >&2; exit 1; }
 MYPY="$(tool mypy)" || { echo "lint.sh: mypy not found (bash scripts/setup.sh installs it)" >&2; exit 1; }
-TARGETS=(ws/src tests conftest.py)
+TARGETS=(ws/src tests conftest.py docker)
 
 status=0
 echo "lint.sh: ruff check ${TARGETS[*]}"

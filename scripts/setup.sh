@@ -66,7 +66,9 @@ net_tools_missing() {
         || debs+=(iptables)
     echo "${debs[@]}"
 }
-if [ -n "$(net_tools_missing)" ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+# LD_FLOCKING_SKIP_NET_TOOLS=1 skips this (docker/Dockerfile: an image's roles never build a LAN).
+if [ "${LD_FLOCKING_SKIP_NET_TOOLS:-0}" != 1 ] && [ -n "$(net_tools_missing)" ] && [ "$(id -u)" = 0 ] \
+        && command -v apt-get >/dev/null 2>&1; then
     read -r -a net_debs <<<"$(net_tools_missing)"
     log "installing Debian packages for the emulated LAN: ${net_debs[*]}"
     export DEBIAN_FRONTEND=noninteractive

@@ -15,6 +15,8 @@ from flock_cli.bench_reposition import bench_reposition
 from flock_cli.bench_scale import add_arguments as add_scale_arguments
 from flock_cli.bench_scale import bench_scale
 from flock_cli.bench_tracker import add_tracker_arguments, bench_tracker
+from flock_cli.containers.bench import add_arguments as add_container_arguments
+from flock_cli.containers.bench import bench_containers
 from flock_cli.lan.bench_lan import add_arguments as add_lan_arguments
 from flock_cli.lan.bench_lan import bench_lan
 from flock_cli.options import FORMATTER, add_graph_options, check_world, graph_config
@@ -176,6 +178,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     reposition = _target(targets, "reposition", bench_reposition,
                          "drive the robots from a trial's end poses to the next start poses: time, errors, collisions")
     add_reposition_arguments(reposition)
+    containers = _target(targets, "containers", bench_containers, "the swarm in containers: start-up, exactness, a "
+                         "killed robot container, CPU and memory per robot container, clean stop")
+    add_container_arguments(containers)
     lan = _target(targets, "lan", bench_lan, "lab over an emulated lossy radio LAN (network namespaces; root)")
     add_lan_arguments(lan)
     scale = _target(targets, "scale", bench_scale,

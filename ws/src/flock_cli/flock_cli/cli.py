@@ -12,6 +12,7 @@ import sys
 from typing import Sequence
 
 from flock_cli import bench, calibrate_cli, graph_cli, lab_cli, optimize_cli, protocol_cli, robot_cli, trial_cli
+from flock_cli.containers import cli as containers_cli
 from flock_cli.options import FORMATTER
 from flock_cli.signals import Terminated, install_termination_handlers
 from flocking_core.ld.params import ParameterError
@@ -20,7 +21,7 @@ from flocking_ros.security import security_refusal
 
 USER_ERRORS: tuple[type[BaseException], ...] = (ParameterError, WorldError, ValueError, OSError)
 # the order ``flock --help`` lists
-COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, robot_cli, protocol_cli, calibrate_cli)
+COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, robot_cli, containers_cli, protocol_cli, calibrate_cli)
 
 
 def build_parser() -> argparse.ArgumentParser:

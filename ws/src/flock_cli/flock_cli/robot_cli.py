@@ -55,6 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="reliable writers' heartbeat period (s; 0 = Fast DDS's 3 s): a lost command is "
                         "repaired at once")
     parser.add_argument("--base", choices=BASE_CHOICES, help="base convention (default: the robot model's)")
+    parser.add_argument("--use-sim-time", action="store_true",
+                        help="run on the simulator's /clock (a simulated swarm), not the wall clock")
     parser.set_defaults(func=run)
 
 
@@ -140,6 +142,8 @@ def run(args: argparse.Namespace) -> int:
 
     overrides = [Parameter(name, value=settings[name]) for name in ("robot_model", "base", "max_sensing_age",
                                                                     "companion_wait") if name in settings]
+    if args.use_sim_time:
+        overrides.append(Parameter("use_sim_time", value=True))
     if "ld" in settings:
         overrides += [Parameter(name, value=ld_ros_value(name, value))
                       for name, value in settings["ld"].as_dict().items()]

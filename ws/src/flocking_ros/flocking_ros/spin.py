@@ -8,6 +8,7 @@ import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from flocking_ros.health import health_from_env
 from flocking_ros.security import refuse_security
 
 EXECUTORS = ("single", "events")
@@ -29,6 +30,7 @@ def spin_nodes(nodes: Sequence[Node], executor: Executor | None = None) -> int:
     executor = executor or SingleThreadedExecutor()
     for node in nodes:
         executor.add_node(node)
+    health_from_env(nodes)  # a container's healthcheck evidence (FLOCK_HEALTH_FILE)
     try:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -23,6 +23,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
+from flocking_ros.health import health_from_env
 from flocking_ros.security import refuse_security
 from flocking_ros.spin import make_executor
 
@@ -94,6 +95,7 @@ def run_robots(program: str, ids: Sequence[int], make_node: Callable[[int], Any]
         spinner = make_executor(executor)
         for node in nodes:
             spinner.add_node(node)
+        health_from_env(nodes)  # a container's healthcheck evidence (FLOCK_HEALTH_FILE)
         try:
             while not signals.received and rclpy.ok():
                 spinner.spin_once()  # the safety timer wakes it at least every WATCH_PERIOD s
