@@ -5,6 +5,7 @@
 #   2. docker build with the base images given (default: python:3.11-slim-bookworm from your registry; on a
 #      machine that reaches no registry run docker/base.sh first and pass --base/--build-base, or --local-base).
 # Usage: bash docker/build.sh [--tag TAG] [--base IMAGE] [--build-base IMAGE] [--local-base] [--no-cache]
+#                             [--label KEY=VALUE]
 # Prints the image's size and the build's wall time last.
 set -euo pipefail
 
@@ -20,7 +21,8 @@ while [ $# -gt 0 ]; do
         --build-base) BUILD_BASE="$2"; shift ;;
         --local-base) BASE="flock-base:bookworm"; BUILD_BASE="flock-build-base:bookworm" ;;
         --no-cache) EXTRA+=(--no-cache) ;;
-        -h|--help) sed -n '2,8p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        --label) EXTRA+=(--label "$2"); shift ;;
+        -h|--help) sed -n '2,9p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "build.sh: unknown argument: $1" >&2; exit 2 ;;
     esac
     shift
@@ -56,5 +58,5 @@ DOCKER_BUILDKIT=0 docker build "${EXTRA[@]}" -f "$ROOT/docker/Dockerfile" -t "$T
     --build-arg "BASE_IMAGE=$BASE" --build-arg "BUILD_IMAGE=$BUILD_BASE" "$ROOT" >&2
 end=$(date +%s.%N)
 size="$(docker image inspect -f '{{.Size}}' "$TAG")"
-printf '{"tag": "%s", "size_mb": %.0f, "build_s": %.1f}\n' "$TAG" "$(echo "$size / 1000000" | bc -l)" \
-    "$(echo "$end - $start" | bc -l)"
+awk -v tag="$TAG" -v size="$size" -v start="$start" -v end="$end" \
+    'BEGIN { printf "{\"tag\": \"%s\", \"size_mb\": %.0f, \"build_s\": %.1f}\n", tag, size / 1e6, end - start }'

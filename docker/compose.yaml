@@ -5,6 +5,8 @@ services:
     image: flock-swarm:latest
     command:
     - discovery
+    - --port
+    - '11811'
     hostname: discovery
     init: true
     restart: unless-stopped
@@ -40,7 +42,7 @@ services:
       flocknet:
         ipv4_address: 172.28.0.3
     depends_on:
-      discovery: &id001
+      discovery:
         condition: service_healthy
   manager:
     image: flock-swarm:latest
@@ -70,7 +72,8 @@ services:
       flocknet:
         ipv4_address: 172.28.0.4
     depends_on:
-      discovery: *id001
+      discovery:
+        condition: service_healthy
     volumes:
     - results:/data
   robot_0:
@@ -92,7 +95,8 @@ services:
       flocknet:
         ipv4_address: 172.28.0.10
     depends_on:
-      discovery: *id001
+      discovery:
+        condition: service_healthy
       sim:
         condition: service_started
       manager:
@@ -116,7 +120,8 @@ services:
       flocknet:
         ipv4_address: 172.28.0.11
     depends_on:
-      discovery: *id001
+      discovery:
+        condition: service_healthy
       sim:
         condition: service_started
       manager:
@@ -140,7 +145,8 @@ services:
       flocknet:
         ipv4_address: 172.28.0.12
     depends_on:
-      discovery: *id001
+      discovery:
+        condition: service_healthy
       sim:
         condition: service_started
       manager:
@@ -164,7 +170,8 @@ services:
       flocknet:
         ipv4_address: 172.28.0.13
     depends_on:
-      discovery: *id001
+      discovery:
+        condition: service_healthy
       sim:
         condition: service_started
       manager:
@@ -188,7 +195,8 @@ services:
       flocknet:
         ipv4_address: 172.28.0.14
     depends_on:
-      discovery: *id001
+      discovery:
+        condition: service_healthy
       sim:
         condition: service_started
       manager:
@@ -212,7 +220,8 @@ services:
       flocknet:
         ipv4_address: 172.28.0.15
     depends_on:
-      discovery: *id001
+      discovery:
+        condition: service_healthy
       sim:
         condition: service_started
       manager:
@@ -236,7 +245,8 @@ services:
       flocknet:
         ipv4_address: 172.28.0.16
     depends_on:
-      discovery: *id001
+      discovery:
+        condition: service_healthy
       sim:
         condition: service_started
       manager:
@@ -260,7 +270,8 @@ services:
       flocknet:
         ipv4_address: 172.28.0.17
     depends_on:
-      discovery: *id001
+      discovery:
+        condition: service_healthy
       sim:
         condition: service_started
       manager:
@@ -284,7 +295,8 @@ services:
       flocknet:
         ipv4_address: 172.28.0.18
     depends_on:
-      discovery: *id001
+      discovery:
+        condition: service_healthy
       sim:
         condition: service_started
       manager:
@@ -308,7 +320,8 @@ services:
       flocknet:
         ipv4_address: 172.28.0.19
     depends_on:
-      discovery: *id001
+      discovery:
+        condition: service_healthy
       sim:
         condition: service_started
       manager:

@@ -20,6 +20,7 @@ if [ "$have_path_arg" = 0 ]; then
         echo "test.sh: FAILED: static checks (scripts/lint.sh) found problems; tests not run" >&2
         exit 1
     }
+    bash "$ROOT/docker/ci.sh"  # Docker and the swarm's image for tests/test_containers.py (never fails the run)
     [ -d tests ] && paths+=(tests)
     for d in ws/src/*/test; do [ -d "$d" ] && paths+=("$d"); done
 fi

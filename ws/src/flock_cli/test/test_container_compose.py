@@ -76,3 +76,20 @@ def test_the_shipped_compose_file_is_the_generated_one(tmp_path: Path) -> None:
     shipped = REPO / "docker" / "compose.yaml"
     generated = write_compose(SwarmSpec(robots=10), tmp_path / "compose.yaml")
     assert yaml.safe_load(shipped.read_text()) == yaml.safe_load(generated.read_text())
+
+
+def test_several_hosts_share_one_discovery_server_on_their_host_networks() -> None:
+    workstation = compose_spec(SwarmSpec(robots=6, part="workstation", host_network=True, server="10.42.0.1:11811"))
+    robots = compose_spec(SwarmSpec(robots=6, part="robots", robot_ids=(3, 4, 5), host_network=True,
+                                    server="10.42.0.1:11811"))
+    assert set(workstation["services"]) == {"discovery", "sim", "manager"}
+    assert set(robots["services"]) == {"robot_3", "robot_4", "robot_5"}
+    assert "networks" not in workstation and "networks" not in robots
+    for service in [*workstation["services"].values(), *robots["services"].values()]:
+        assert service["network_mode"] == "host"
+        assert service["environment"]["FLOCK_DISCOVERY_SERVER"] == "10.42.0.1:11811"
+    assert "depends_on" not in robots["services"]["robot_3"]  # its simulator is on another host
+    with pytest.raises(ValueError, match="needs server"):
+        compose_spec(SwarmSpec(part="robots", host_network=True))
+    with pytest.raises(ValueError, match="outside"):
+        compose_spec(SwarmSpec(robots=3, robot_ids=(3,)))

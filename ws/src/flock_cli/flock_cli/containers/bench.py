@@ -167,14 +167,14 @@ def kill_check(swarm: Swarm, robot: int, seed: int, theta: float) -> dict[str, A
     time.sleep(4.0)
     os.kill(swarm.node_pid(service), 9)
     killed_at = time.monotonic()
-    work.join(timeout=900)
     back = nan = float("nan")
-    while time.monotonic() - killed_at < 120:
-        if docker_cli.inspect(swarm.container(service), "{{.State.Running}}") == "true" and \
-                int(docker_cli.inspect(swarm.container(service), "{{.RestartCount}}")) >= 1:
+    while time.monotonic() - killed_at < 120:  # the restart policy, while the trial goes on
+        if int(docker_cli.inspect(swarm.container(service), "{{.RestartCount}}")) >= 1 and \
+                docker_cli.inspect(swarm.container(service), "{{.State.Running}}") == "true":
             back = time.monotonic() - killed_at
             break
-        time.sleep(0.5)
+        time.sleep(0.2)
+    work.join(timeout=900)
     rejoined = swarm.probe("ready", "--robots", str(swarm.spec.robots), "--timeout", "60")
     after = swarm.probe("trial", "--world", swarm.spec.world, "--seed", str(seed + 1), "--theta", "0")
     killed = box.get("robots", [{}] * (robot + 1))[robot]

@@ -18,8 +18,9 @@ import sys
 from pathlib import Path
 
 from flock_cli.containers import docker_cli
-from flock_cli.containers.compose import DEFAULT_IMAGE, DEFAULT_SUBNET, SwarmSpec, write_compose
+from flock_cli.containers.compose import DEFAULT_IMAGE, DEFAULT_SUBNET, PARTS, SwarmSpec, write_compose
 from flock_cli.options import FORMATTER
+from flocking_core.trial.task import F_DEFAULT_THETA
 
 PUBLIC_BASE = "python:3.11-slim-bookworm"
 
@@ -34,6 +35,24 @@ def add_swarm_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--subnet", default=DEFAULT_SUBNET, help="the swarm network's subnet (a private range)")
     parser.add_argument("--image", default=DEFAULT_IMAGE)
     parser.add_argument("--project", default="flock", help="compose project name")
+    parser.add_argument("--part", default="all", choices=PARTS, help="several hosts: workstation (discovery server, "
+                        "simulator, manager) on one, robots on the others")
+    parser.add_argument("--robot-ids", default="", metavar="A-B|A,B,..", help="the robots of this host (default all)")
+    parser.add_argument("--host-network", action="store_true", help="containers on the host's network (several "
+                        "hosts; needs --server)")
+    parser.add_argument("--server", default="", metavar="IP:PORT", help="the workstation's discovery server")
+
+
+def parse_ids(text: str) -> tuple[int, ...]:
+    """Parse "0-4" or "0,2,5" into robot ids; ValueError naming what is wrong."""
+    ids: list[int] = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        first, sep, last = part.partition("-")
+        try:
+            ids += list(range(int(first), int(last) + 1)) if sep else [int(part)]
+        except ValueError:
+            raise ValueError(f"--robot-ids: '{part}' is not an id or a range A-B") from None
+    return tuple(ids)
 
 
 def swarm_spec(args: argparse.Namespace) -> SwarmSpec:
@@ -42,7 +61,8 @@ def swarm_spec(args: argparse.Namespace) -> SwarmSpec:
 
     check_world(args.world)
     spec = SwarmSpec(robots=args.robots, world=args.world, backend=args.backend, mode=args.mode,
-                     sensing=args.sensing, subnet=args.subnet, image=args.image)
+                     sensing=args.sensing, subnet=args.subnet, image=args.image, part=args.part,
+                     robot_ids=parse_ids(args.robot_ids), host_network=args.host_network, server=args.server)
     spec.check()
     return spec
 
@@ -80,10 +100,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         verb.set_defaults(func=func)
     verbs.choices["down"].add_argument("--volumes", action="store_true", help="also remove the results volume")
     trial = verbs.add_parser("trial", help="flock run-trial in the manager's container", formatter_class=FORMATTER,
-                             description="Run `flock run-trial ARGS` in the trial manager's container.")
+                             description="Run `flock run-trial` in the trial manager's container, against the "
+                             "containerised graph.")
     trial.add_argument("--project", default="flock")
+    trial.add_argument("--world", default="obs1", metavar="NAME|PATH")
+    trial.add_argument("--theta", type=float, default=F_DEFAULT_THETA, help="failure probability per robot per 1 s")
+    trial.add_argument("--seed", type=int, default=1)
+    trial.add_argument("--timeout", type=float, default=600.0, help="simulated seconds before the trial times out")
+    trial.add_argument("--set", nargs="+", default=[], metavar="NAME=VALUE", help="override single LD parameters")
+    trial.add_argument("--json", action="store_true", help="print the result as one JSON object")
     trial.add_argument("--plot", metavar="FILE.png", help="draw the trial; the picture is copied to the host")
-    trial.add_argument("args", nargs=argparse.REMAINDER, help="flock run-trial's options (e.g. --seed 3)")
     trial.set_defaults(func=cmd_trial)
 
 
@@ -125,6 +151,10 @@ def cmd_up(args: argparse.Namespace) -> int:
     start = time.monotonic()
     docker_cli.compose(args.project, str(path), "up", "-d", "--remove-orphans", timeout=600)
     started = time.monotonic()
+    if spec.part == "robots":  # the manager is on another host: flock containers up there waits for these robots
+        print(json.dumps({"started": list(spec.robot_ids or range(spec.robots)), "up_s": round(started - start, 2),
+                          "compose_file": str(path)}))
+        return 0
     ready = wait_matched(args.project, str(path), spec.robots, args.timeout)
     print(json.dumps(dict(ready, up_s=round(started - start, 2), matched_after_start_s=round(
         time.monotonic() - started, 2), compose_file=str(path))))
@@ -165,8 +195,10 @@ def cmd_trial(args: argparse.Namespace) -> int:
     """Run flock run-trial in the manager's container; copy its picture out."""
     path = compose_file(args.project)
     manager = docker_cli.container_id(args.project, str(path), "manager")
-    extra = ["--plot", "/tmp/flock_trial.png"] if args.plot else []
-    command = ["docker", "exec", manager, "/opt/flock/docker/entrypoint.sh", "run-trial", *args.args, *extra]
+    forwarded = ["--world", args.world, "--theta", str(args.theta), "--seed", str(args.seed), "--timeout",
+                 str(args.timeout), *(["--set", *args.set] if args.set else []), *(["--json"] if args.json else []),
+                 *(["--plot", "/tmp/flock_trial.png"] if args.plot else [])]
+    command = ["docker", "exec", manager, "/opt/flock/docker/entrypoint.sh", "run-trial", *forwarded]
     status = os.spawnvp(os.P_WAIT, "docker", command)
     if args.plot and status == 0:
         docker_cli.run(["docker", "cp", f"{manager}:/tmp/flock_trial.png", args.plot])

@@ -6,6 +6,10 @@ explicit subnet (``internal``: no route out of the host; unicast discovery throu
 ``init`` (a tiny init forwards ``docker stop``'s SIGTERM), a grace period, a restart policy and the image's
 healthcheck. The robots depend on the simulator and the manager, so ``docker compose down`` stops every robot
 (each commands zero and exits) before the simulator. Trial results go to the named volume ``results``.
+
+Several hosts: ``part`` ``workstation`` (discovery server, simulator, manager) on one machine and ``robots`` with
+``robot_ids`` on the others, all with ``host_network`` (each container on its host's network) and ``server`` the
+workstation's "IP:11811": the same services, pointed at one discovery server.
 """
 from __future__ import annotations
 
@@ -16,6 +20,8 @@ from typing import Any
 
 import yaml
 
+from flock_cli.discovery import parse_endpoint
+
 DEFAULT_SUBNET = "172.28.0.0/24"
 DEFAULT_IMAGE = "flock-swarm:latest"
 NETWORK = "flocknet"
@@ -23,6 +29,7 @@ NETWORK = "flocknet"
 ADDRESSES = {"discovery": 2, "sim": 3, "manager": 4, "camera": 5, "tracker": 6}
 ROBOT_BASE = 10
 MAX_ROBOTS = 200
+PARTS = ("all", "workstation", "robots")
 
 
 @dataclass
@@ -37,6 +44,10 @@ class SwarmSpec:
     subnet: str = DEFAULT_SUBNET
     image: str = DEFAULT_IMAGE
     grace_s: int = 10  # docker stop: SIGTERM, then SIGKILL after this long
+    part: str = "all"  # all, workstation (discovery, simulator, manager) or robots (robot_ids only)
+    robot_ids: tuple[int, ...] = ()  # the robots of this file (default: all of them)
+    host_network: bool = False  # each container on its host's network (several hosts) instead of the bridge
+    server: str = ""  # the discovery server "IP:PORT" (default: the one on the bridge)
 
     def check(self) -> ipaddress.IPv4Network:
         """Return the subnet; ValueError naming what is wrong."""
@@ -52,15 +63,24 @@ class SwarmSpec:
             raise ValueError(f"subnet {net} is not a private range: the swarm's network must not shadow real hosts")
         if not 1 <= self.grace_s <= 600:
             raise ValueError(f"grace period must be in [1, 600] s, got {self.grace_s}")
+        if self.part not in PARTS:
+            raise ValueError(f"part must be one of {', '.join(PARTS)}, got '{self.part}'")
+        bad = [k for k in self.robot_ids if not 0 <= k < self.robots]
+        if bad:
+            raise ValueError(f"robot ids {bad} are outside 0..{self.robots - 1}")
+        if self.host_network and not self.server:
+            raise ValueError("host_network needs server: the workstation's discovery server IP:PORT")
+        if self.server:
+            parse_endpoint(self.server)
         return net
 
     def address(self, offset: int) -> str:
         """Return the address ``offset`` hosts into the subnet."""
         return str(self.check().network_address + offset)
 
-    def server(self) -> str:
-        """Return the discovery server's "ADDRESS:PORT" on the network."""
-        return f"{self.address(ADDRESSES['discovery'])}:11811"
+    def server_address(self) -> str:
+        """Return the discovery server's "ADDRESS:PORT" (``server``, else the one on the bridge)."""
+        return self.server or f"{self.address(ADDRESSES['discovery'])}:11811"
 
     def graph_options(self) -> list[str]:
         """Return the graph options every node role gets (the same as ``flock up``'s)."""
@@ -70,37 +90,54 @@ class SwarmSpec:
 
 def _service(spec: SwarmSpec, command: list[str], offset: int, hostname: str) -> dict[str, Any]:
     """Return one service of the compose file."""
-    return {
+    service: dict[str, Any] = {
         "image": spec.image, "command": command, "hostname": hostname, "init": True,
         "restart": "unless-stopped", "stop_grace_period": f"{spec.grace_s}s",
-        "environment": {"FLOCK_DISCOVERY_SERVER": spec.server(), "ROS_DISCOVERY_SERVER": spec.server()},
-        "networks": {NETWORK: {"ipv4_address": spec.address(offset)}},
+        "environment": {"FLOCK_DISCOVERY_SERVER": spec.server_address(), "ROS_DISCOVERY_SERVER": spec.server_address()},
     }
+    if spec.host_network:
+        service["network_mode"] = "host"
+        del service["hostname"]  # a host-network container has its host's name
+    else:
+        service["networks"] = {NETWORK: {"ipv4_address": spec.address(offset)}}
+    return service
 
 
 def compose_spec(spec: SwarmSpec) -> dict[str, Any]:
     """Return the compose file of ``spec`` as a mapping."""
     net = spec.check()
-    ready = {"condition": "service_healthy"}
-    services: dict[str, Any] = {"discovery": _service(spec, ["discovery"], ADDRESSES["discovery"], "discovery")}
+    services: dict[str, Any] = {}
+    if spec.part != "robots":
+        services.update(_workstation(spec))
+    if spec.part != "workstation":
+        local = spec.part == "all"  # robots beside the workstation's services wait for them
+        for k in spec.robot_ids or range(spec.robots):
+            command = ["robot", "--id", str(k), "--mode", spec.mode]
+            services[f"robot_{k}"] = _service(spec, command, ROBOT_BASE + k, f"robot-{k}")
+            if local:
+                services[f"robot_{k}"]["depends_on"] = {"discovery": {"condition": "service_healthy"},
+                                                        "sim": {"condition": "service_started"},
+                                                        "manager": {"condition": "service_started"}}
+    out: dict[str, Any] = {"services": services}
+    if not spec.host_network:
+        out["networks"] = {NETWORK: {"driver": "bridge", "internal": True, "ipam": {"config": [{"subnet": str(net)}]}}}
+    if spec.part != "robots":
+        out["volumes"] = {"results": {}}
+    return out
+
+
+def _workstation(spec: SwarmSpec) -> dict[str, Any]:
+    """Return the discovery server, simulator, trial manager (and camera and tracker) services."""
+    services = {"discovery": _service(spec, ["discovery", "--port", spec.server_address().rsplit(":", 1)[1]],
+                                      ADDRESSES["discovery"], "discovery")}
     del services["discovery"]["environment"]["ROS_DISCOVERY_SERVER"]  # the server is no client of itself
-    workstation = ["sim", "manager"] + (["camera", "tracker"] if spec.sensing == "tracker" else [])
-    for role in workstation:
+    for role in ["sim", "manager"] + (["camera", "tracker"] if spec.sensing == "tracker" else []):
         command = [role, *spec.graph_options()] + (["--record-dir", "/data"] if role == "manager" else [])
-        services[role] = dict(_service(spec, command, ADDRESSES[role], role), depends_on={"discovery": ready})
+        services[role] = dict(_service(spec, command, ADDRESSES[role], role),
+                              depends_on={"discovery": {"condition": "service_healthy"}})
         services[role]["environment"]["ROS_SUPER_CLIENT"] = "TRUE"
     services["manager"]["volumes"] = ["results:/data"]
-    for k in range(spec.robots):
-        command = ["robot", "--id", str(k), "--mode", spec.mode]
-        services[f"robot_{k}"] = dict(_service(spec, command, ROBOT_BASE + k, f"robot-{k}"),
-                                      depends_on={"discovery": ready, "sim": {"condition": "service_started"},
-                                                  "manager": {"condition": "service_started"}})
-    return {
-        "services": services,
-        "networks": {NETWORK: {"driver": "bridge", "internal": True,
-                               "ipam": {"config": [{"subnet": str(net)}]}}},
-        "volumes": {"results": {}},
-    }
+    return services
 
 
 def write_compose(spec: SwarmSpec, path: str | Path) -> Path:
