@@ -64,11 +64,19 @@ def time_size(robots: int, cells: bool, timeout: float, repeats: int, seed: int,
             "entered": [int((~np.isnan(r.entered_at)).sum()) for r in results][:3]}
 
 
+def kernel_bytes(robots: int) -> float:
+    """Return the bytes per robot of one trial's arrays on the engine's cell path (``simulate_trial``)."""
+    from flocking_core.ld.controller import STATE_SIZE
+    from flocking_core.world.cells import table_side
+
+    floats = 9 + STATE_SIZE + 5 + 3 + 3 + 2  # poses, commands, state, neighbour slots, 2 sorted grids, snapshot
+    ints = 4 + 3  # order, key, near, working; the outputs fail_step, goal_step, path
+    buckets = 2 * (table_side(robots) ** 2 + 1) / robots  # the two grids' bucket starts
+    return 8.0 * (floats + ints + buckets) + 4  # + 4 flags
+
+
 def bench_scale(args: argparse.Namespace) -> dict[str, Any]:
     """``flock bench scale``: every size with cell lists (and the direct loops up to --direct-max robots)."""
-    from flocking_core.ld.controller import STATE_SIZE
-    from flocking_core.world.cells import LINK_SIZE, table_size
-
     rows = []
     for robots in args.robots:
         for cells in (True, False) if robots <= args.direct_max else (True,):
@@ -78,14 +86,11 @@ def bench_scale(args: argparse.Namespace) -> dict[str, Any]:
                   f"robot-steps/s, {row['realtime_factor']:8.1f} x real time", flush=True)
     celled = {row["robots"]: row for row in rows if row["cells"]}
     small, large = min(celled), max(celled)
-    # the kernel's arrays per robot on the cell path: 9 pose/command floats, the controller state, 6 neighbour
-    # slots, 2 cell lists (links + buckets), scratch, 3 outputs (float64/int64), 5 flags
-    scratch = 8 * (9 + STATE_SIZE + 6 + 2 * LINK_SIZE + 2 * table_size(large) / large + 1 + 3) + 5
     return {
         "sizes": rows, "threads": 1, "timeout_s": args.timeout, "spread_pairs": args.spread_pairs,
         "theta": args.theta, "repeats": args.repeats,
         "ratio_smallest_over_largest": celled[small]["robot_steps_per_s"] / celled[large]["robot_steps_per_s"],
-        "largest_realtime_factor": celled[large]["realtime_factor"], "kernel_bytes_per_robot_approx": scratch,
+        "largest_realtime_factor": celled[large]["realtime_factor"], "kernel_bytes_per_robot": kernel_bytes(large),
     }
 
 

@@ -11,7 +11,7 @@ from flocking_core.trial.spec import SpecError, TrialSpec
 from flocking_core.trial.task import failure_counter, mean_working_distance, spread_of_points
 from flocking_core.world.cell_contacts import resolve_contacts_cells
 from flocking_core.world.cell_sensing import cast_ir_cells, sense_neighbours_cells
-from flocking_core.world.cells import cells_build, new_cells
+from flocking_core.world.cells import new_sorted_cells, sort_cells
 from flocking_core.world.geometry import build_proximity_grid, resolve_contacts, segments_to_boxes
 from flocking_core.world.layout import load_robot, load_world, world_from_dict
 from flocking_core.world.sensing import cast_ir, noise_counter, pairwise_d2, sense_neighbours
@@ -39,15 +39,16 @@ def test_neighbours_are_the_same_in_the_same_order(seed, n, sensor_range, limit)
     cos_h, sin_h = np.cos(heading), np.sin(heading)
     d2 = np.empty((n, n))
     pairwise_d2(px, py, d2)
-    head, links = new_cells(n)
-    cells_build(px, py, sensor_range, head, links)
+    start, coords, key = new_sorted_cells(n)
+    sort_cells(px, py, sensor_range, start, coords, key)
+    visit = np.zeros((9, 2), dtype=np.int64)
     for noise in (0.0, 0.05):
         for i in range(n):
             direct = [np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n)]
             celled = [np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n)]
             k1 = sense_neighbours(i, px, py, cos_h, sin_h, d2, sensor_range, limit, noise, noise, 7, 3, *direct)
             k2 = sense_neighbours_cells(i, px, py, cos_h, sin_h, sensor_range, limit, noise, noise, 7, 3,
-                                        sensor_range, head, links, *celled)
+                                        sensor_range, start, coords, visit, *celled)
             assert k1 == k2
             for a, b in zip(direct, celled):
                 assert np.array_equal(a[:k1], b[:k2])
@@ -62,8 +63,9 @@ def test_ir_readings_are_the_same():
     pairwise_d2(px, py, d2)
     grid = build_proximity_grid(OBS2.arena_side, OBS2.cylinders, BOXES, ROBOT.radius + ROBOT.ir_trigger)
     h = 2 * ROBOT.radius + ROBOT.ir_trigger
-    head, links = new_cells(n)
-    cells_build(px, py, h, head, links)
+    start, coords, key = new_sorted_cells(n)
+    sort_cells(px, py, h, start, coords, key)
+    visit = np.zeros((9, 2), dtype=np.int64)
     angles = ROBOT.ir_angle_array()
     ir_cos, ir_sin = np.cos(angles), np.sin(angles)
     near = np.zeros(n, dtype=np.int64)
@@ -73,7 +75,7 @@ def test_ir_readings_are_the_same():
         args = (ROBOT.radius, ir_cos, ir_sin, ROBOT.ir_trigger, ROBOT.ir_min_range, ROBOT.ir_max_range,
                 OBS2.arena_side, OBS2.cylinders, BOXES, grid)
         cast_ir(i, px, py, cos_h, sin_h, d2, *args, a)
-        cast_ir_cells(i, px, py, cos_h, sin_h, *args, h, head, links, near, b)
+        cast_ir_cells(i, px, py, cos_h, sin_h, *args, h, start, coords, visit, near, b)
         assert np.array_equal(a, b)
         seen += int((a < ROBOT.ir_max_range).any())
     assert seen > 20  # the test casts against something
@@ -90,9 +92,9 @@ def test_contacts_are_the_same(seed, n, spread):
     ax, ay = pts[:, 0].copy(), pts[:, 1].copy()
     bx, by = ax.copy(), ay.copy()
     resolve_contacts(ax, ay, movable, ROBOT.radius, OBS2.arena_side, OBS2.cylinders, BOXES, grid, 4)
-    head, links = new_cells(n)
-    resolve_contacts_cells(bx, by, movable, ROBOT.radius, OBS2.arena_side, OBS2.cylinders, BOXES, grid, 4, head,
-                           links, np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.bool_))
+    start, coords, key = new_sorted_cells(n)
+    resolve_contacts_cells(bx, by, movable, ROBOT.radius, OBS2.arena_side, OBS2.cylinders, BOXES, grid, 4, start,
+                           coords, key, np.zeros((2, n)), np.zeros(n, dtype=np.bool_))
     assert np.array_equal(ax, bx) and np.array_equal(ay, by)
     assert not (np.array_equal(ax, pts[:, 0]) and np.array_equal(ay, pts[:, 1]))  # something was pushed
 

@@ -36,7 +36,7 @@ from flocking_core.trial.spec import SpecError, TrialResult, TrialSpec
 from flocking_core.trial.task import TaskConfig, timeout_steps
 from flocking_core.world.cell_contacts import drive_step_cells
 from flocking_core.world.cell_sensing import cast_ir_cells, sense_neighbours_cells
-from flocking_core.world.cells import cells_build, new_cells
+from flocking_core.world.cells import new_sorted_cells, sort_cells
 from flocking_core.world.geometry import build_proximity_grid, segments_to_boxes
 from flocking_core.world.kinematics import drive_step
 from flocking_core.world.layout import RobotModel, World, load_robot, load_world
@@ -81,16 +81,14 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
     failed = np.zeros(n, dtype=np.bool_)
     movable = np.ones(n, dtype=np.bool_)
     entered = np.zeros(n, dtype=np.bool_)
-    before_x = np.empty(n)
-    before_y = np.empty(n)
-    cos_h = np.empty(n)
-    sin_h = np.empty(n)
-    left = np.zeros(n)
-    right = np.zeros(n)
+    before_x, before_y, cos_h, sin_h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    left, right = np.zeros(n), np.zeros(n)
     d2 = np.empty((1, 1) if cells else (n, n))
     m = n if cells else 1
-    head_s, links_s = new_cells(m)  # the grid of the sensing
-    head_c, links_c = new_cells(m)  # the grid of the contacts
+    start_s, coords_s, key = new_sorted_cells(m)  # the grid of the range/bearing sensing
+    start_i, coords_i, key = new_sorted_cells(m)  # the grid of the IR casts
+    snap = np.zeros((2, m))  # poses of the contact rounds' pair listings
+    visit = np.zeros((9, 2), dtype=np.int64)
     near = np.zeros(m, dtype=np.int64)
     working = np.zeros(n, dtype=np.int64)
     pushed = np.zeros(m, dtype=np.bool_)
@@ -104,7 +102,7 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
     noisy = range_noise > 0.0 or bearing_noise > 0.0
     limit = n if (noisy or controller == CONTROLLER_BOIDS) else int(params[1])
     sense_range = SENSOR_RANGE if noisy else params[3]
-    cell_side = max(sense_range, 2.0 * radius + ir_trigger)
+    ir_side = 2.0 * radius + ir_trigger
     fail_step[:] = -1
     goal_step[:] = -1
     path[:] = 0.0
@@ -119,7 +117,8 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
             new, spread = begin_cycle_points(seed, step, period_steps, theta, failure_cap, px, py, failed, fail_step,
                                              spread_pairs, working)
             if cells:
-                cells_build(px, py, cell_side, head_s, links_s)
+                sort_cells(px, py, sense_range, start_s, coords_s, key)
+                sort_cells(px, py, ir_side, start_i, coords_i, key)
             else:
                 pairwise_d2(px, py, d2)
         else:
@@ -139,7 +138,8 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
                 continue
             if cells:
                 count = sense_neighbours_cells(i, px, py, cos_h, sin_h, sense_range, limit, range_noise, bearing_noise,
-                                               seed, step, cell_side, head_s, links_s, order, ranges, bear_x, bear_y)
+                                               seed, step, sense_range, start_s, coords_s, visit, order, ranges,
+                                               bear_x, bear_y)
             else:
                 count = sense_neighbours(i, px, py, cos_h, sin_h, d2, sense_range, limit, range_noise,
                                          bearing_noise, seed, step, order, ranges, bear_x, bear_y)
@@ -151,7 +151,7 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
             gx, gy = goal_vector(px[i], py[i], cos_h[i], sin_h[i], goal_x, goal_y)
             if cells:
                 cast_ir_cells(i, px, py, cos_h, sin_h, radius, ir_cos, ir_sin, ir_trigger, ir_min, ir_max, side,
-                              cylinders, boxes, ir_grid, cell_side, head_s, links_s, near, ir)
+                              cylinders, boxes, ir_grid, ir_side, start_i, coords_i, visit, near, ir)
             else:
                 cast_ir(i, px, py, cos_h, sin_h, d2, radius, ir_cos, ir_sin, ir_trigger, ir_min, ir_max,
                         side, cylinders, boxes, ir_grid, ir)
@@ -160,7 +160,7 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
                                                   avoid_speed, max_wheel, controller, hold_spin)
         if cells:
             drive_step_cells(px, py, heading, left, right, movable, wheel_base, radius, side, cylinders, boxes,
-                             contact_grid, dt, head_c, links_c, near, pushed)
+                             contact_grid, dt, start_i, coords_i, key, snap, pushed)
         else:
             drive_step(px, py, heading, left, right, movable, wheel_base, radius, side, cylinders, boxes,
                        contact_grid, dt)

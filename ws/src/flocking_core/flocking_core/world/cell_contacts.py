@@ -1,12 +1,11 @@
 """Motion and contacts over a cell list: the results of ``kinematics.drive_step`` in O(n) (numba, world frame, m).
 
 ``geometry.resolve_contacts`` separates overlapping pairs (i, j > i) in index order, each push
-seen by the pairs after it. Here robot i's candidates are the robots j > i of the 3 x 3 cells
-around it within 2 * radius + slack, taken in index order, with the grid kept up to date as
-robots are pushed; whenever i has moved more than ``slack`` since its candidates were gathered,
-the rest are gathered again. A pair the direct loop would push is then always a candidate (the
-robots after j have not moved meanwhile), so the pushes, their order and the poses are identical
-(tests/test_cells.py checks it).
+seen by the pairs after it. Here each round first lists, from a grid, the pairs nearer than
+2 * (radius + slack) and takes them in (i, j) order; a pair the direct loop pushes is always
+listed as long as neither robot has moved more than ``slack`` since the listing, and when a push
+moves one farther, the pairs after it are listed again from the poses of that moment. The
+pushes, their order and the poses are therefore identical (test_cells.py checks it).
 """
 from __future__ import annotations
 
@@ -16,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from flocking_core.ld.law import wrap_angle
-from flocking_core.world.cells import cells_build, cells_move, gather
+from flocking_core.world.cells import query_runs, sort_cells
 from flocking_core.world.geometry import push_out_of_obstacles
 from flocking_core.world.kinematics import CONTACT_ITERATIONS
 
@@ -24,71 +23,107 @@ CONTACT_SLACK = 0.5  # slack of the contact grid, in robot radii: cells of side 
 
 
 @njit(cache=True, error_model="numpy")
+def close_pairs(px: np.ndarray, py: np.ndarray, h: float, first: int, after: int, start: np.ndarray,
+                coords: np.ndarray, key: np.ndarray, visit: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """Pairs (i, j > i) nearer than ``h`` (m), from (first, after) on in (i, j) order, as a (pairs, 2) array.
+
+    Sorts the robots into the grid (``start``, ``coords``, ``key``; cells of side h) first;
+    ``visit`` (9, 2) and ``near`` (n,) are scratch.
+    """
+    n = px.shape[0]
+    sort_cells(px, py, h, start, coords, key)
+    h2 = h * h
+    pairs = np.empty((0, 2), dtype=np.int64)
+    for fill in range(2):  # count, then fill
+        count = 0
+        for i in range(first, n):
+            found = 0
+            for q in range(query_runs(px[i], py[i], h, start, visit)):
+                for k in range(visit[q, 0], visit[q, 1]):
+                    j = int(coords[2, k])
+                    ddx = coords[0, k] - px[i]
+                    ddy = coords[1, k] - py[i]
+                    if j > i and (i > first or j > after) and ddx * ddx + ddy * ddy < h2:
+                        slot = found
+                        while slot > 0 and near[slot - 1] > j:
+                            near[slot] = near[slot - 1]
+                            slot -= 1
+                        near[slot] = j
+                        found += 1
+            for q in range(found):
+                if fill == 1:
+                    pairs[count, 0] = i
+                    pairs[count, 1] = near[q]
+                count += 1
+        if fill == 0:
+            pairs = np.empty((count, 2), dtype=np.int64)
+    return pairs
+
+
+@njit(cache=True, error_model="numpy")
 def resolve_contacts_cells(px: np.ndarray, py: np.ndarray, movable: np.ndarray, radius: float, side: float,
                            cylinders: np.ndarray, boxes: np.ndarray, grid: np.ndarray, iterations: int,
-                           head: np.ndarray, links: np.ndarray, near: np.ndarray, pushed: np.ndarray) -> None:
-    """``geometry.resolve_contacts`` over a contact grid (``head``, ``links``); ``near``, ``pushed`` are scratch."""
+                           start: np.ndarray, coords: np.ndarray, key: np.ndarray, snap: np.ndarray,
+                           pushed: np.ndarray) -> None:
+    """``geometry.resolve_contacts`` over a grid (``cells.new_sorted_cells``); ``snap`` (2, n), ``pushed``: scratch."""
     n = px.shape[0]
     reach2 = 4.0 * radius * radius
     slack = CONTACT_SLACK * radius
-    h = 2.0 * radius + slack
+    visit = np.zeros((9, 2), dtype=np.int64)
     for i in range(n):
         pushed[i] = False
         if movable[i]:
             px[i], py[i] = push_out_of_obstacles(px[i], py[i], radius, side, cylinders, boxes, grid)
-    cells_build(px, py, h, head, links)
     for _ in range(iterations):
         moved = False
-        for i in range(n):
-            qx = px[i]
-            qy = py[i]
-            found = gather(qx, qy, h, i, px, py, h, head, links, near)
-            k = 0
-            while k < found:
-                j = near[k]
-                k += 1
-                ddx = px[j] - px[i]
-                ddy = py[j] - py[i]
-                d2 = ddx * ddx + ddy * ddy
-                if d2 >= reach2 or not (movable[i] or movable[j]):
-                    continue
-                d = math.sqrt(d2)
-                if d < 1e-12:
-                    ddx, ddy, d = 1.0, 0.0, 1.0
-                overlap = 2.0 * radius - d
-                nx = ddx / d
-                ny = ddy / d
-                share_i = 0.5 if (movable[i] and movable[j]) else (1.0 if movable[i] else 0.0)
-                share_j = 1.0 - share_i
-                px[i] -= nx * overlap * share_i
-                py[i] -= ny * overlap * share_i
-                px[j] += nx * overlap * share_j
-                py[j] += ny * overlap * share_j
-                pushed[i] = share_i > 0.0
-                pushed[j] = share_j > 0.0
-                moved = True
-                cells_move(i, px[i], py[i], h, head, links)
-                cells_move(j, px[j], py[j], h, head, links)
-                if (px[i] - qx) ** 2 + (py[i] - qy) ** 2 > slack * slack:
-                    qx = px[i]
-                    qy = py[i]
-                    found = gather(qx, qy, h, j, px, py, h, head, links, near)
-                    k = 0
+        pairs = close_pairs(px, py, 2.0 * (radius + slack), 0, -1, start, coords, key, visit, key)
+        snap[0, :] = px
+        snap[1, :] = py
+        p = 0
+        while p < pairs.shape[0]:
+            i = pairs[p, 0]
+            j = pairs[p, 1]
+            p += 1
+            ddx = px[j] - px[i]
+            ddy = py[j] - py[i]
+            d2 = ddx * ddx + ddy * ddy
+            if d2 >= reach2 or not (movable[i] or movable[j]):
+                continue
+            d = math.sqrt(d2)
+            if d < 1e-12:
+                ddx, ddy, d = 1.0, 0.0, 1.0
+            overlap = 2.0 * radius - d
+            nx = ddx / d
+            ny = ddy / d
+            share_i = 0.5 if (movable[i] and movable[j]) else (1.0 if movable[i] else 0.0)
+            share_j = 1.0 - share_i
+            px[i] -= nx * overlap * share_i
+            py[i] -= ny * overlap * share_i
+            px[j] += nx * overlap * share_j
+            py[j] += ny * overlap * share_j
+            pushed[i] = share_i > 0.0
+            pushed[j] = share_j > 0.0
+            moved = True
+            if max((px[i] - snap[0, i]) ** 2 + (py[i] - snap[1, i]) ** 2,
+                   (px[j] - snap[0, j]) ** 2 + (py[j] - snap[1, j]) ** 2) > slack * slack:
+                pairs = close_pairs(px, py, 2.0 * (radius + slack), i, j, start, coords, key, visit, key)
+                snap[0, :] = px
+                snap[1, :] = py
+                p = 0
         if not moved:
             break
         for i in range(n):
             if pushed[i]:
                 px[i], py[i] = push_out_of_obstacles(px[i], py[i], radius, side, cylinders, boxes, grid)
                 pushed[i] = False
-                cells_move(i, px[i], py[i], h, head, links)
 
 
 @njit(cache=True, error_model="numpy")
 def drive_step_cells(px: np.ndarray, py: np.ndarray, heading: np.ndarray, left: np.ndarray, right: np.ndarray,
                      movable: np.ndarray, wheel_base: float, radius: float, side: float, cylinders: np.ndarray,
-                     boxes: np.ndarray, contact_grid: np.ndarray, dt: float, head: np.ndarray, links: np.ndarray,
-                     near: np.ndarray, pushed: np.ndarray) -> None:
-    """``kinematics.drive_step`` with contacts over a cell list (see ``resolve_contacts_cells``)."""
+                     boxes: np.ndarray, contact_grid: np.ndarray, dt: float, start: np.ndarray, coords: np.ndarray,
+                     key: np.ndarray, snap: np.ndarray, pushed: np.ndarray) -> None:
+    """``kinematics.drive_step`` with contacts over a grid (see ``resolve_contacts_cells``)."""
     for i in range(px.shape[0]):
         if not movable[i]:
             continue
@@ -99,4 +134,4 @@ def drive_step_cells(px: np.ndarray, py: np.ndarray, heading: np.ndarray, left: 
         py[i] += v * dt * math.sin(mid)
         heading[i] = wrap_angle(heading[i] + w * dt)
     resolve_contacts_cells(px, py, movable, radius, side, cylinders, boxes, contact_grid, CONTACT_ITERATIONS,
-                           head, links, near, pushed)
+                           start, coords, key, snap, pushed)

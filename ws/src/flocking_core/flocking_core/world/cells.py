@@ -1,13 +1,16 @@
-"""A uniform grid of cells (a cell list) over the plane, hashed into O(n) memory (numba, world frame, m).
+"""A uniform grid of cells (a cell list) over the plane, folded into O(n) memory (numba, world frame, m).
 
-Robot r lies in cell (floor(x / h), floor(y / h)) of side h. Cells are hashed into a table of
-``head`` buckets (a power of two, at least twice the robot count), so the memory is a few int64
-per robot whatever the arena's size. ``links[r]`` holds (next robot in r's bucket, previous
-robot in it, r's cell column, r's cell row); -1 ends a list. A query visits the 3 x 3 cells
-around a point and keeps only the robots whose own cell is the visited one (two cells may share a
-bucket), so it returns every robot within h of the point exactly once, in no particular order:
-each caller that needs an order sorts by robot index, which keeps its results identical to a
-loop over all robots in index order.
+Robot r lies in cell (col, row) = (floor(x / h), floor(y / h)) of side h. The plane's cells are
+folded onto a table of c x c buckets (c a power of two >= 4, c^2 >= 2n): cell (col, row) goes to
+bucket (col mod c) + c * (row mod c), so the memory is a few words per robot whatever the arena's
+size, the 9 cells around any point fall in 9 distinct buckets, and cells side by side in a row
+are buckets side by side. Cells far apart may share a bucket: a query checks distances, so it
+finds every robot within h of a point exactly once, in no particular order; each caller that
+needs an order sorts by robot index, which keeps its results identical to a loop over all robots
+in index order.
+
+Two forms: a sorted grid (``sort_cells``: the robots in bucket order, rebuilt each time, queried
+in contiguous runs) and linked buckets (``cells_insert``: robots added one at a time).
 """
 from __future__ import annotations
 
@@ -16,23 +19,14 @@ import math
 import numpy as np
 from numba import njit
 
-NEXT, PREV, COL, ROW = range(4)
-LINK_SIZE = 4
-
 
 @njit(cache=True, error_model="numpy")
-def table_size(n: int) -> int:
-    """Return the bucket count for ``n`` robots: the least power of two >= max(2n, 16)."""
-    size = 16
-    while size < 2 * n:
-        size *= 2
-    return size
-
-
-@njit(cache=True, error_model="numpy")
-def new_cells(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Allocate (head, links) for ``n`` robots; 8 * (4n + table_size(n)) bytes."""
-    return np.full(table_size(n), -1, dtype=np.int64), np.full((max(n, 1), LINK_SIZE), -1, dtype=np.int64)
+def table_side(n: int) -> int:
+    """Return c, the side of the bucket table for ``n`` robots: the least power of two >= 4 with c^2 >= 2n."""
+    side = 4
+    while side * side < 2 * n:
+        side *= 2
+    return side
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -42,76 +36,82 @@ def cell_coord(value: float, h: float) -> int:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def bucket(col: int, row: int, buckets: int) -> int:
-    """Return the hash bucket of cell (col, row) in a table of ``buckets`` (a power of two)."""
-    return ((col * 73856093) ^ (row * 19349663)) & (buckets - 1)
+def bucket(col: int, row: int, side: int) -> int:
+    """Return the bucket of cell (col, row) in a table of side ``side`` (a power of two)."""
+    return (col & (side - 1)) + (row & (side - 1)) * side
+
+
+@njit(cache=True, error_model="numpy")
+def new_cells(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Allocate linked buckets for ``n`` robots: (head (c^2,), next robot in the bucket (n,)), -1 for none."""
+    side = table_side(n)
+    return np.full(side * side, -1, dtype=np.int64), np.full(max(n, 1), -1, dtype=np.int64)
 
 
 @njit(cache=True, error_model="numpy")
 def cells_insert(r: int, x: float, y: float, h: float, head: np.ndarray, links: np.ndarray) -> None:
-    """Put robot ``r`` at (x, y) into its cell (at the front of its bucket's list)."""
-    col = cell_coord(x, h)
-    row = cell_coord(y, h)
-    b = bucket(col, row, head.shape[0])
-    first = head[b]
-    links[r, NEXT] = first
-    links[r, PREV] = -1
-    links[r, COL] = col
-    links[r, ROW] = row
-    if first >= 0:
-        links[first, PREV] = r
+    """Add robot ``r`` at (x, y) (m) to the linked buckets (cells of side ``h``, m)."""
+    side = int(math.sqrt(head.shape[0]) + 0.5)
+    b = bucket(cell_coord(x, h), cell_coord(y, h), side)
+    links[r] = head[b]
     head[b] = r
 
 
 @njit(cache=True, error_model="numpy")
-def cells_build(px: np.ndarray, py: np.ndarray, h: float, head: np.ndarray, links: np.ndarray) -> None:
-    """Fill the grid with every robot at (px, py) (m)."""
-    head[:] = -1
+def new_sorted_cells(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Allocate a sorted grid for ``n`` robots: (start (c^2 + 1,), coords (3, n): x y index, key (n,) scratch)."""
+    side = table_side(n)
+    return np.zeros(side * side + 1, dtype=np.int64), np.zeros((3, max(n, 1))), np.zeros(max(n, 1), dtype=np.int64)
+
+
+@njit(cache=True, error_model="numpy")
+def sort_cells(px: np.ndarray, py: np.ndarray, h: float, start: np.ndarray, coords: np.ndarray,
+               key: np.ndarray) -> None:
+    """Sort the robots at (px, py) (m) into cells of side ``h`` (m) by bucket (a stable counting sort).
+
+    Bucket b's robots are then ``coords[:, start[b]:start[b + 1]]`` = (x, y, robot index as a
+    float), in index order. Time O(n + c^2) = O(n).
+    """
+    buckets = start.shape[0] - 1
+    side = int(math.sqrt(buckets) + 0.5)
+    start[:] = 0
     for r in range(px.shape[0]):
-        cells_insert(r, px[r], py[r], h, head, links)
+        b = bucket(cell_coord(px[r], h), cell_coord(py[r], h), side)
+        key[r] = b
+        start[b + 1] += 1
+    for b in range(buckets):
+        start[b + 1] += start[b]
+    for r in range(px.shape[0]):
+        slot = start[key[r]]
+        start[key[r]] = slot + 1
+        coords[0, slot] = px[r]
+        coords[1, slot] = py[r]
+        coords[2, slot] = r
+    for b in range(buckets, 0, -1):
+        start[b] = start[b - 1]
+    start[0] = 0
 
 
-@njit(cache=True, error_model="numpy")
-def cells_move(r: int, x: float, y: float, h: float, head: np.ndarray, links: np.ndarray) -> None:
-    """Move robot ``r``, now at (x, y), into its new cell if it left its old one."""
+@njit(cache=True, error_model="numpy", inline="always")
+def query_runs(x: float, y: float, h: float, start: np.ndarray, runs: np.ndarray) -> int:
+    """Write the runs [lo, hi) of ``coords`` that hold the 3 x 3 cells around (x, y) into ``runs`` (9, 2).
+
+    The centre row comes first; buckets side by side make one run. Returns the number of runs.
+    """
+    side = int(math.sqrt(start.shape[0] - 1) + 0.5)
     col = cell_coord(x, h)
     row = cell_coord(y, h)
-    if col == links[r, COL] and row == links[r, ROW]:
-        return
-    after = links[r, NEXT]
-    before = links[r, PREV]
-    if before >= 0:
-        links[before, NEXT] = after
-    else:
-        head[bucket(links[r, COL], links[r, ROW], head.shape[0])] = after
-    if after >= 0:
-        links[after, PREV] = before
-    cells_insert(r, x, y, h, head, links)
-
-
-@njit(cache=True, error_model="numpy")
-def gather(x: float, y: float, reach: float, above: int, px: np.ndarray, py: np.ndarray, h: float,
-           head: np.ndarray, links: np.ndarray, out: np.ndarray) -> int:
-    """Robots j > ``above`` with |p_j - (x, y)| < reach (m, reach <= h) into ``out``, ascending; returns the count."""
-    col = cell_coord(x, h)
-    row = cell_coord(y, h)
-    reach2 = reach * reach
     count = 0
-    for dc in range(-1, 2):
-        for dr in range(-1, 2):
-            c = col + dc
-            w = row + dr
-            j = head[bucket(c, w, head.shape[0])]
-            while j >= 0:
-                if j > above and links[j, COL] == c and links[j, ROW] == w:
-                    ddx = px[j] - x
-                    ddy = py[j] - y
-                    if ddx * ddx + ddy * ddy < reach2:
-                        slot = count
-                        while slot > 0 and out[slot - 1] > j:
-                            out[slot] = out[slot - 1]
-                            slot -= 1
-                        out[slot] = j
-                        count += 1
-                j = links[j, NEXT]
+    last = -2
+    for dr in range(3):
+        base = ((row + (dr + 1) % 3 - 1) & (side - 1)) * side
+        for dc in range(-1, 2):
+            b = base + ((col + dc) & (side - 1))
+            if b == last + 1:
+                runs[count - 1, 1] = start[b + 1]
+            else:
+                runs[count, 0] = start[b]
+                runs[count, 1] = start[b + 1]
+                count += 1
+            last = b
     return count

@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from flocking_core.rng import STREAM_START, uniform
-from flocking_core.world.cells import LINK_SIZE, NEXT, bucket, cell_coord, cells_insert
+from flocking_core.world.cells import bucket, cell_coord, cells_insert, new_cells
 
 START_CLEARANCE = 0.02  # m: minimum gap between robots at the start
 START_HEADING_COUNTER = 1_000_000_000  # start headings draw from here on; positions below it
@@ -33,11 +33,7 @@ def sample_start_poses(seed: int, area: np.ndarray, n: int, radius: float, clear
     height = area[3] - area[1] - 2.0 * radius
     min_d2 = (2.0 * radius + clearance) ** 2
     h = 2.0 * radius + clearance
-    buckets = 16
-    while buckets < 2 * n:
-        buckets *= 2
-    head = np.full(buckets, -1, dtype=np.int64)
-    links = np.full((max(n, 1), LINK_SIZE), -1, dtype=np.int64)
+    head, links = new_cells(n)
     counter = 0
     for i in range(n):
         placed = False
@@ -65,13 +61,14 @@ def _crowded(x: float, y: float, min_d2: float, h: float, px: np.ndarray, py: np
     """Tell whether a robot of the grid (cells of side h = sqrt(min_d2) m) lies nearer than sqrt(min_d2) to (x, y)."""
     col = cell_coord(x, h)
     row = cell_coord(y, h)
+    side = int(math.sqrt(head.shape[0]) + 0.5)
     for dc in range(-1, 2):
         for dr in range(-1, 2):
-            j = head[bucket(col + dc, row + dr, head.shape[0])]
+            j = head[bucket(col + dc, row + dr, side)]
             while j >= 0:
                 if (x - px[j]) ** 2 + (y - py[j]) ** 2 < min_d2:
                     return True
-                j = links[j, NEXT]
+                j = links[j]
     return False
 
 
