@@ -21,7 +21,8 @@ def write(tmp_path, data):
 @pytest.mark.parametrize("name", list_worlds())
 def test_every_shipped_world_loads(name):
     world = load_world(name)
-    assert world.name == name and world.robots == 10 and world.arena_side == pytest.approx(6.7)
+    robots, side = (1000, 40.0) if name == "swarm1000" else (10, 6.7)  # the big-swarm world, or the paper's
+    assert world.name == name and world.robots == robots and world.arena_side == pytest.approx(side)
     assert world.cylinders.shape[1] == 3 and world.segments.shape[1] == 5
 
 
