@@ -86,8 +86,9 @@ def test_several_hosts_share_one_discovery_server_on_their_host_networks() -> No
     assert set(robots["services"]) == {"robot_3", "robot_4", "robot_5"}
     assert "networks" not in workstation and "networks" not in robots
     for service in [*workstation["services"].values(), *robots["services"].values()]:
-        assert service["network_mode"] == "host"
+        assert service["network_mode"] == "host" and service["pid"] == "host"
         assert service["environment"]["FLOCK_DISCOVERY_SERVER"] == "10.42.0.1:11811"
+        assert service["environment"]["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
     assert "depends_on" not in robots["services"]["robot_3"]  # its simulator is on another host
     with pytest.raises(ValueError, match="needs server"):
         compose_spec(SwarmSpec(part="robots", host_network=True))

@@ -96,8 +96,13 @@ def _service(spec: SwarmSpec, command: list[str], offset: int, hostname: str) ->
         "environment": {"FLOCK_DISCOVERY_SERVER": spec.server_address(), "ROS_DISCOVERY_SERVER": spec.server_address()},
     }
     if spec.host_network:
-        service["network_mode"] = "host"
+        # Fast DDS makes a participant's GUID from the host's addresses and the process id: containers sharing
+        # the host's network must not share process ids too (they would take each other's GUIDs), so pid: host.
+        service.update(network_mode="host", pid="host")
         del service["hostname"]  # a host-network container has its host's name
+        # Measured: on the host's network the image's LOCALHOST range lets discovery through the server match
+        # every endpoint but no data flow; SUBNET (with the discovery server: no multicast discovery) works.
+        service["environment"]["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
     else:
         service["networks"] = {NETWORK: {"ipv4_address": spec.address(offset)}}
     return service
