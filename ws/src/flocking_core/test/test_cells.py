@@ -193,3 +193,9 @@ def test_engine_trials_of_a_larger_swarm_are_identical_with_cells():
         assert (a.T, a.D, a.I, a.C, a.failures) == (b.T, b.D, b.I, b.C, b.failures)
         assert a.trajectory is not None and b.trajectory is not None
         assert np.array_equal(a.trajectory.poses, b.trajectory.poses)
+    # the sampled spread: the same on both paths, poses untouched, I within a few per cent of the exact one
+    exact = BatchEngine(world, cells=True).run(specs[:1])[0]
+    sampled = [BatchEngine(world, cells=c, spread_pairs=2000).run(specs[:1])[0] for c in (False, True)]
+    assert sampled[0].I == sampled[1].I != exact.I and abs(sampled[0].I / exact.I - 1.0) < 0.02
+    assert sampled[0].trajectory is not None and exact.trajectory is not None
+    assert np.array_equal(sampled[0].trajectory.poses, exact.trajectory.poses)

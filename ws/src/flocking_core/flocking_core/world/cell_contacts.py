@@ -33,30 +33,31 @@ def close_pairs(px: np.ndarray, py: np.ndarray, h: float, first: int, after: int
     n = px.shape[0]
     sort_cells(px, py, h, start, coords, key)
     h2 = h * h
-    pairs = np.empty((0, 2), dtype=np.int64)
-    for fill in range(2):  # count, then fill
-        count = 0
-        for i in range(first, n):
-            found = 0
-            for q in range(query_runs(px[i], py[i], h, start, visit)):
-                for k in range(visit[q, 0], visit[q, 1]):
-                    j = int(coords[2, k])
-                    ddx = coords[0, k] - px[i]
-                    ddy = coords[1, k] - py[i]
-                    if j > i and (i > first or j > after) and ddx * ddx + ddy * ddy < h2:
-                        slot = found
-                        while slot > 0 and near[slot - 1] > j:
-                            near[slot] = near[slot - 1]
-                            slot -= 1
-                        near[slot] = j
-                        found += 1
-            for q in range(found):
-                if fill == 1:
-                    pairs[count, 0] = i
-                    pairs[count, 1] = near[q]
-                count += 1
-        if fill == 0:
-            pairs = np.empty((count, 2), dtype=np.int64)
+    pairs = np.empty((n + 16, 2), dtype=np.int64)
+    count = 0
+    for i in range(first, n):
+        found = 0
+        for q in range(query_runs(px[i], py[i], h, start, visit)):
+            for k in range(visit[q, 0], visit[q, 1]):
+                j = int(coords[2, k])
+                ddx = coords[0, k] - px[i]
+                ddy = coords[1, k] - py[i]
+                if j > i and (i > first or j > after) and ddx * ddx + ddy * ddy < h2:
+                    slot = found
+                    while slot > 0 and near[slot - 1] > j:
+                        near[slot] = near[slot - 1]
+                        slot -= 1
+                    near[slot] = j
+                    found += 1
+        if count + found > pairs.shape[0]:
+            grown = np.empty((2 * (count + found), 2), dtype=np.int64)
+            grown[:count] = pairs[:count]
+            pairs = grown
+        for q in range(found):
+            pairs[count, 0] = i
+            pairs[count, 1] = near[q]
+            count += 1
+    pairs = pairs[:count]
     return pairs
 
 
