@@ -27,6 +27,8 @@ KERNEL_MODULES = (
     "flocking_core.world.cell_contacts",
     "flocking_core.trial.task",
     "flocking_core.trial.loop",
+    "flocking_core.trial.commands",
+    "flocking_core.trial.kernel",
     "flocking_core.trial.engine",
     "flocking_core.lab.astar",
     "flocking_core.lab.smooth",

@@ -1,0 +1,159 @@
+"""One trial of the batch engine, cycle by cycle: the numba kernel that ``BatchEngine`` runs.
+
+Each cycle is ``flocking_core.trial.loop``'s rules, every working robot's sensing and
+``flocking_core.ld.controller.controller_update``, the motion and the contacts, over the direct
+(n, n) loops or over cell lists (``flocking_core.world.cells``), with identical results.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from flocking_core.ld.controller import STATE_SIZE, controller_update
+from flocking_core.ld.law import CONTROLLER_BOIDS
+from flocking_core.trial.commands import cell_commands
+from flocking_core.trial.loop import (
+    begin_cycle,
+    begin_cycle_points,
+    end_cycle,
+    mark_start,
+    score_trial,
+    trial_over,
+)
+from flocking_core.world.cell_contacts import drive_step_cells
+from flocking_core.world.cells import new_sorted_cells, sort_cells
+from flocking_core.world.kinematics import drive_step
+from flocking_core.world.sensing import SENSOR_RANGE, cast_ir, goal_vector, pairwise_d2, sense_neighbours
+from flocking_core.world.start import START_CLEARANCE, sample_start_poses
+
+
+@njit(cache=True, error_model="numpy")
+def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, controller: int,
+                   range_noise: float, bearing_noise: float, n: int, cells: bool, spread_pairs: int,
+                   side: float, start_area: np.ndarray, goal_area: np.ndarray, goal_x: float,
+                   goal_y: float, cylinders: np.ndarray, boxes: np.ndarray, ir_grid: np.ndarray,
+                   contact_grid: np.ndarray, robot: np.ndarray, ir_cos: np.ndarray, ir_sin: np.ndarray,
+                   ir_left: np.ndarray, ir_front: np.ndarray, dt: float, period_steps: int,
+                   failure_cap: int, goal_count: int, weights: np.ndarray, record: bool, trajectory: np.ndarray,
+                   result: np.ndarray, fail_step: np.ndarray, goal_step: np.ndarray, path: np.ndarray) -> None:
+    """Run one trial to its end; writes the result row, per-robot step indices and path lengths.
+
+    Each cycle is ``flocking_core.trial.loop.begin_cycle``, every working robot's sensing and
+    ``controller_update``, the motion, and ``end_cycle``. A numba kernel longer than a plain
+    function, for speed: every array is allocated once, before the loop, and the per-robot loop
+    stays in this function, because a function that passes arrays on to other functions
+    (``sense_neighbours``, ``cast_ir``, ...) makes numba reference-count its array arguments at
+    every call (measured: a few per cent of the engine's speed each). The rules it calls are
+    inlined (``inline="always"``) for the same reason.
+    With ``cells`` the neighbour search, the
+    IR casts, the contacts and the spread run over cell lists (``flocking_core.world.cells``):
+    identical results, O(n) memory. ``spread_pairs`` > 0 estimates the spread I of a cycle from
+    that many random pairs once there are more working pairs (changes I and C; 0: exact, default).
+    """
+    radius, wheel_base, max_wheel, ir_min, ir_max, ir_trigger, avoid_speed = (
+        robot[0], robot[1], robot[2], robot[3], robot[4], robot[5], robot[6])
+    hold_spin = robot[7] != 0.0
+    px = np.empty(n)
+    py = np.empty(n)
+    heading = np.empty(n)
+    if not sample_start_poses(seed, start_area, n, radius, START_CLEARANCE, px, py, heading):
+        result[:] = np.nan
+        return
+    state = np.zeros((n, STATE_SIZE))
+    failed = np.zeros(n, dtype=np.bool_)
+    movable = np.ones(n, dtype=np.bool_)
+    entered = np.zeros(n, dtype=np.bool_)
+    before_x, before_y, cos_h, sin_h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    left, right = np.zeros(n), np.zeros(n)
+    d2 = np.empty((1, 1) if cells else (n, n))
+    m = n if cells else 1
+    start_s, coords_s, key = new_sorted_cells(m)  # the grid of the range/bearing sensing
+    start_i, coords_i, key = new_sorted_cells(m)  # the grid of the IR casts
+    snap = np.zeros((2, m))  # poses of the contact rounds' pair listings
+    working = np.zeros(n, dtype=np.int64)
+    pushed = np.zeros(m, dtype=np.bool_)
+    order = np.zeros(max(n, 1), dtype=np.int64)
+    ranges = np.zeros(max(n, 1))
+    bear_x = np.zeros(max(n, 1))
+    bear_y = np.zeros(max(n, 1))
+    head_x = np.zeros(max(n, 1))
+    head_y = np.zeros(max(n, 1))
+    ir = np.empty(ir_cos.shape[0])
+    noisy = range_noise > 0.0 or bearing_noise > 0.0
+    limit = n if (noisy or controller == CONTROLLER_BOIDS) else int(params[1])
+    sense_range = SENSOR_RANGE if noisy else params[3]
+    ir_side = 2.0 * radius + ir_trigger
+    sensing = np.array([limit, sense_range, range_noise, bearing_noise])
+    goal = np.array([goal_x, goal_y])
+    fail_step[:] = -1
+    goal_step[:] = -1
+    path[:] = 0.0
+    failures = 0
+    spread_sum = 0.0
+    step = 0
+    n_entered = mark_start(px, py, goal_area, entered, goal_step)
+    while not trial_over(step, max_steps, n_entered, goal_count):
+        if record:
+            _record(trajectory, step, px, py, heading)
+        if cells or spread_pairs > 0:
+            new, spread = begin_cycle_points(seed, step, period_steps, theta, failure_cap, px, py, failed, fail_step,
+                                             spread_pairs, working)
+            if cells:
+                sort_cells(px, py, sense_range, start_s, coords_s, key)
+                sort_cells(px, py, ir_side, start_i, coords_i, key)
+            else:
+                pairwise_d2(px, py, d2)
+        else:
+            new, spread = begin_cycle(seed, step, period_steps, theta, failure_cap, px, py, failed, fail_step, d2)
+        failures += new
+        spread_sum += spread
+        for i in range(n):
+            movable[i] = not failed[i]
+            before_x[i] = px[i]
+            before_y[i] = py[i]
+            cos_h[i] = math.cos(heading[i])
+            sin_h[i] = math.sin(heading[i])
+        if cells:
+            cell_commands(0, n, px, py, heading, cos_h, sin_h, failed, state, params, sensing, seed, step, start_s,
+                          coords_s, start_i, coords_i, controller, goal, robot, ir_cos, ir_sin, ir_left, ir_front,
+                          side, cylinders, boxes, ir_grid, left, right)
+        for i in range(0 if cells else n):
+            if failed[i]:
+                left[i] = 0.0
+                right[i] = 0.0
+                continue
+            count = sense_neighbours(i, px, py, cos_h, sin_h, d2, sense_range, limit, range_noise,
+                                     bearing_noise, seed, step, order, ranges, bear_x, bear_y)
+            if controller == CONTROLLER_BOIDS:
+                for k in range(count):
+                    j = order[k]
+                    head_x[k] = cos_h[j] * cos_h[i] + sin_h[j] * sin_h[i]
+                    head_y[k] = sin_h[j] * cos_h[i] - cos_h[j] * sin_h[i]
+            gx, gy = goal_vector(px[i], py[i], cos_h[i], sin_h[i], goal_x, goal_y)
+            cast_ir(i, px, py, cos_h, sin_h, d2, radius, ir_cos, ir_sin, ir_trigger, ir_min, ir_max,
+                    side, cylinders, boxes, ir_grid, ir)
+            left[i], right[i] = controller_update(state, i, px[i], py[i], heading[i], params, count, ranges, bear_x,
+                                                  bear_y, head_x, head_y, gx, gy, ir, ir_left, ir_front, ir_trigger,
+                                                  avoid_speed, max_wheel, controller, hold_spin)
+        if cells:
+            drive_step_cells(px, py, heading, left, right, movable, wheel_base, radius, side, cylinders, boxes,
+                             contact_grid, dt, start_i, coords_i, key, snap, pushed)
+        else:
+            drive_step(px, py, heading, left, right, movable, wheel_base, radius, side, cylinders, boxes,
+                       contact_grid, dt)
+        step += 1
+        n_entered += end_cycle(step, before_x, before_y, px, py, failed, goal_area, path, entered, goal_step)
+    if record:
+        _record(trajectory, step, px, py, heading)
+    score_trial(step, dt, spread_sum, path, entered, goal_count, weights, failures, result)
+
+
+@njit(cache=True, error_model="numpy")
+def _record(trajectory: np.ndarray, step: int, px: np.ndarray, py: np.ndarray, heading: np.ndarray) -> None:
+    """Store the poses (x, y, heading) of every robot as ``trajectory[step]``."""
+    for i in range(px.shape[0]):
+        trajectory[step, i, 0] = px[i]
+        trajectory[step, i, 1] = py[i]
+        trajectory[step, i, 2] = heading[i]
