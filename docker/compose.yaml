@@ -43,7 +43,7 @@ services:
         ipv4_address: 172.28.0.3
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
   manager:
     image: flock-swarm:latest
     command:
@@ -73,7 +73,7 @@ services:
         ipv4_address: 172.28.0.4
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
     volumes:
     - results:/data
   robot_0:
@@ -96,7 +96,7 @@ services:
         ipv4_address: 172.28.0.10
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
       sim:
         condition: service_started
       manager:
@@ -121,7 +121,7 @@ services:
         ipv4_address: 172.28.0.11
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
       sim:
         condition: service_started
       manager:
@@ -146,7 +146,7 @@ services:
         ipv4_address: 172.28.0.12
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
       sim:
         condition: service_started
       manager:
@@ -171,7 +171,7 @@ services:
         ipv4_address: 172.28.0.13
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
       sim:
         condition: service_started
       manager:
@@ -196,7 +196,7 @@ services:
         ipv4_address: 172.28.0.14
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
       sim:
         condition: service_started
       manager:
@@ -221,7 +221,7 @@ services:
         ipv4_address: 172.28.0.15
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
       sim:
         condition: service_started
       manager:
@@ -246,7 +246,7 @@ services:
         ipv4_address: 172.28.0.16
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
       sim:
         condition: service_started
       manager:
@@ -271,7 +271,7 @@ services:
         ipv4_address: 172.28.0.17
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
       sim:
         condition: service_started
       manager:
@@ -296,7 +296,7 @@ services:
         ipv4_address: 172.28.0.18
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
       sim:
         condition: service_started
       manager:
@@ -321,7 +321,7 @@ services:
         ipv4_address: 172.28.0.19
     depends_on:
       discovery:
-        condition: service_healthy
+        condition: service_started
       sim:
         condition: service_started
       manager:

@@ -15,7 +15,7 @@ REPO = Path(__file__).resolve().parents[4]
 
 
 def test_a_node_role_runs_what_flock_up_runs_with_the_servers_client_environment() -> None:
-    args = parser().parse_args(["sim", "--world", "obs1", "--robots", "4", "--backend", "batch",
+    args = parser("sim").parse_args(["sim", "--world", "obs1", "--robots", "4", "--backend", "batch",
                                 "--discovery-server", "172.28.0.2:11811"])
     command, env = role_command(args)
     expected = graph_commands(GraphConfig(robots=4, world="obs1", backend="batch", include_ld=False))["swarm_sim"]
@@ -24,7 +24,7 @@ def test_a_node_role_runs_what_flock_up_runs_with_the_servers_client_environment
 
 
 def test_a_robot_role_is_flock_robot_on_sim_time_acting_on_complete_cycles_in_lockstep() -> None:
-    args = parser().parse_args(["robot", "--id", "3", "--discovery-server", "10.0.0.2:11811"])
+    args = parser("robot").parse_args(["robot", "--id", "3", "--discovery-server", "10.0.0.2:11811"])
     command, env = role_command(args)
     assert command[1:5] == ["-m", "flock_cli", "robot", "--id"] and "3" in command
     assert command[command.index("--companion-wait") + 1] == "0" and "--use-sim-time" in command

@@ -4,8 +4,9 @@
 (``flock_cli.containers.role``), every container with a fixed address on one user-defined bridge network with an
 explicit subnet (``internal``: no route out of the host; unicast discovery through the server, all DDS traffic UDP),
 ``init`` (a tiny init forwards ``docker stop``'s SIGTERM), a grace period, a restart policy and the image's
-healthcheck. The robots depend on the simulator and the manager, so ``docker compose down`` stops every robot
-(each commands zero and exits) before the simulator. Trial results go to the named volume ``results``.
+healthcheck. Nothing waits for another's health to start (a Fast DDS client keeps calling its server until it
+answers, so all start at once); the robots depend on the simulator and the manager, so ``docker compose down``
+stops every robot (each commands zero and exits) before the simulator. Trial results go to the named volume ``results``.
 
 Several hosts: ``part`` ``workstation`` (discovery server, simulator, manager) on one machine and ``robots`` with
 ``robot_ids`` on the others, all with ``host_network`` (each container on its host's network) and ``server`` the
@@ -120,7 +121,7 @@ def compose_spec(spec: SwarmSpec) -> dict[str, Any]:
             command = ["robot", "--id", str(k), "--mode", spec.mode]
             services[f"robot_{k}"] = _service(spec, command, ROBOT_BASE + k, f"robot-{k}")
             if local:
-                services[f"robot_{k}"]["depends_on"] = {"discovery": {"condition": "service_healthy"},
+                services[f"robot_{k}"]["depends_on"] = {"discovery": {"condition": "service_started"},
                                                         "sim": {"condition": "service_started"},
                                                         "manager": {"condition": "service_started"}}
     out: dict[str, Any] = {"services": services}
@@ -139,7 +140,7 @@ def _workstation(spec: SwarmSpec) -> dict[str, Any]:
     for role in ["sim", "manager"] + (["camera", "tracker"] if spec.sensing == "tracker" else []):
         command = [role, *spec.graph_options()] + (["--record-dir", "/data"] if role == "manager" else [])
         services[role] = dict(_service(spec, command, ADDRESSES[role], role),
-                              depends_on={"discovery": {"condition": "service_healthy"}})
+                              depends_on={"discovery": {"condition": "service_started"}})
         services[role]["environment"]["ROS_SUPER_CLIENT"] = "TRUE"
     services["manager"]["volumes"] = ["results:/data"]
     return services

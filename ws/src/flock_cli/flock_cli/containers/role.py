@@ -22,7 +22,6 @@ import sys
 from typing import Sequence
 
 from flock_cli.discovery import DEFAULT_PORT, client_env, lossy_link_env, parse_endpoint
-from flock_cli.options import FORMATTER, add_graph_options, check_world, graph_config
 
 # role -> the process of flock_cli.graph.graph_commands it runs
 GRAPH_ROLES = {"sim": "swarm_sim", "manager": "trial_manager", "camera": "overhead_camera",
@@ -32,14 +31,24 @@ ROLE_FILE = "/tmp/flock_role"
 PORT_FILE = "/tmp/flock_port"
 
 
-def parser() -> argparse.ArgumentParser:
-    """Return the role command's parser."""
-    out = argparse.ArgumentParser(prog="flock-container", formatter_class=FORMATTER,
+def parser(role: str = "") -> argparse.ArgumentParser:
+    """Return the role command's parser; the graph options only for the graph roles (``role`` '': all of them).
+
+    A robot or discovery container does without them: ``flock_cli.options`` imports the engine's modules (half a
+    second of CPU), and ten robot containers start at once on a small host.
+    """
+    out = argparse.ArgumentParser(prog="flock-container", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
                                   description="Run one role of the simulated swarm in this container: "
                                   + ", ".join(ROLES) + "; anything else is a flock command (e.g. run-trial).")
     out.add_argument("role", choices=ROLES)
-    out.add_argument("--world", default="obs1", metavar="NAME|PATH")
-    add_graph_options(out)
+    if role in GRAPH_ROLES or not role:
+        from flock_cli.options import add_graph_options
+
+        out.add_argument("--world", default="obs1", metavar="NAME|PATH")
+        add_graph_options(out)
+    else:
+        out.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"),
+                         help="robot: lockstep (act on complete cycles) or realtime")
     out.add_argument("--id", type=int, default=-1, dest="robot_id", metavar="K", help="robot index (role robot)")
     out.add_argument("--record-dir", default="", help="manager: record trials and results.jsonl here")
     out.add_argument("--discovery-server", default=os.environ.get("FLOCK_DISCOVERY_SERVER", ""),
@@ -66,6 +75,7 @@ def role_command(args: argparse.Namespace) -> tuple[list[str], dict[str, str]]:
         return [sys.executable, "-m", "flock_cli", "robot", "--id", str(args.robot_id), "--discovery-server",
                 args.discovery_server, "--companion-wait", wait, "--use-sim-time"], env
     from flock_cli.graph import graph_commands
+    from flock_cli.options import check_world, graph_config
 
     check_world(args.world)
     config = graph_config(args, args.world, args.record_dir)
@@ -108,12 +118,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and not argv[0].startswith("-") and argv[0] not in ROLES:
         return run_command(argv)
-    args = parser().parse_args(argv)
-    from flock_cli.cli import USER_ERRORS
-
+    args = parser(argv[0] if argv else "").parse_args(argv)
     try:
         command, env = role_command(args)
-    except USER_ERRORS as error:
+    except (ValueError, OSError) as error:  # WorldError and ParameterError are ValueErrors
         print(f"flock-container {args.role}: error: {error}", file=sys.stderr)
         return 2
     write_marker(ROLE_FILE, args.role)
