@@ -16,7 +16,7 @@ from flocking_core.world.cell_sensing import cast_ir_cells, sense_neighbours_cel
 from flocking_core.world.sensing import goal_vector
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def cell_commands(lo: int, hi: int, px: np.ndarray, py: np.ndarray, heading: np.ndarray, cos_h: np.ndarray,
                   sin_h: np.ndarray, failed: np.ndarray, state: np.ndarray, params: np.ndarray, sensing: np.ndarray,
                   seed: int, step: int, start_s: np.ndarray, coords_s: np.ndarray, start_i: np.ndarray,
