@@ -2,7 +2,8 @@
 
 Runs only where a Docker daemon answers and the image (``flock containers build``) exists; otherwise skipped with
 the reason. The swarm's network has a subnet the test names and is removed afterwards with every container.
-Checks: a fully matched graph; a lockstep trial scoring exactly what the batch engine scores for the seed; a robot
+Checks: a fully matched graph; a lockstep trial scoring exactly what the batch engine scores for the seed, from a
+container and from this host (a client of the swarm's discovery server over the bridge); a robot
 container killed mid-trial (its robot stops, the trial is scored, the restart policy brings it back and the next
 trial has every robot); ``compose stop`` stopping each robot cleanly, before the simulator.
 """
@@ -66,6 +67,24 @@ def test_lockstep_trial_in_containers_scores_what_the_batch_engine_scores(swarm:
     expected = engine.run([TrialSpec(params=LDParams.default(), theta=0.005, seed=3)])[0]
     assert result["C"] == expected.C
     assert result["T"] == pytest.approx(expected.T)
+
+
+def test_a_trial_run_from_the_host_joins_the_containerised_graph(swarm: Swarm) -> None:
+    import json
+    import subprocess
+    import sys
+
+    from flock_cli.discovery import client_env
+
+    env = dict(os.environ, **client_env(server=swarm.spec.server_address(), super_client=True),
+               FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+    done = subprocess.run([sys.executable, "-m", "flock_cli", "run-trial", "--world", "obs1", "--seed", "3",
+                           "--theta", "0.005", "--json", "--find-timeout", "15"], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["graph"] == "running" and result["completed"] is not None
+    assert result["C"] == swarm.probe("trial", "--world", "obs1", "--seed", "3", "--theta", "0.005")["C"]
 
 
 def test_a_killed_robot_container_stops_its_robot_and_rejoins(swarm: Swarm) -> None:

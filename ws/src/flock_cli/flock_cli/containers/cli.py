@@ -110,6 +110,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     trial.add_argument("--set", nargs="+", default=[], metavar="NAME=VALUE", help="override single LD parameters")
     trial.add_argument("--json", action="store_true", help="print the result as one JSON object")
     trial.add_argument("--plot", metavar="FILE.png", help="draw the trial; the picture is copied to the host")
+    trial.add_argument("--from-host", action="store_true", help="run flock run-trial here, on the host, as a client "
+                       "of the swarm's discovery server (the host is on the bridge), not in the manager's container")
     trial.set_defaults(func=cmd_trial)
 
 
@@ -192,15 +194,36 @@ def cmd_status(args: argparse.Namespace) -> int:
 
 
 def cmd_trial(args: argparse.Namespace) -> int:
-    """Run flock run-trial in the manager's container; copy its picture out."""
+    """Run flock run-trial in the manager's container (or here, ``--from-host``); copy its picture out."""
     path = compose_file(args.project)
-    manager = docker_cli.container_id(args.project, str(path), "manager")
     forwarded = ["--world", args.world, "--theta", str(args.theta), "--seed", str(args.seed), "--timeout",
-                 str(args.timeout), *(["--set", *args.set] if args.set else []), *(["--json"] if args.json else []),
-                 *(["--plot", "/tmp/flock_trial.png"] if args.plot else [])]
+                 str(args.timeout), *(["--set", *args.set] if args.set else []), *(["--json"] if args.json else [])]
+    if args.from_host:
+        return trial_from_host(path, forwarded, args.plot)
+    manager = docker_cli.container_id(args.project, str(path), "manager")
+    forwarded += ["--plot", "/tmp/flock_trial.png"] if args.plot else []
     command = ["docker", "exec", manager, "/opt/flock/docker/entrypoint.sh", "run-trial", *forwarded]
     status = os.spawnvp(os.P_WAIT, "docker", command)
     if args.plot and status == 0:
         docker_cli.run(["docker", "cp", f"{manager}:/tmp/flock_trial.png", args.plot])
         print(f"flock containers trial: picture in {args.plot}", file=sys.stderr)
     return status
+
+
+def trial_from_host(path: Path, forwarded: list[str], plot: str | None) -> int:
+    """Run flock run-trial in this process as a super client of the swarm's discovery server."""
+    import yaml
+
+    from flock_cli.cli import main as flock_main
+    from flock_cli.discovery import client_env
+
+    if plot:
+        raise ValueError("--plot with --from-host: the trial's bag is in the manager's volume; drop --from-host")
+    if not path.exists():
+        raise ValueError(f"no swarm was started here ({path} is missing)")
+    services = (yaml.safe_load(path.read_text(encoding="utf-8")) or {}).get("services", {})
+    server = services.get("manager", {}).get("environment", {}).get("FLOCK_DISCOVERY_SERVER", "")
+    if not server:
+        raise ValueError(f"{path} has no manager service (the workstation runs on another host)")
+    os.environ.update(client_env(server=server, super_client=True), FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+    return flock_main(["run-trial", *forwarded, "--find-timeout", "10"])
