@@ -90,6 +90,10 @@ class Experiment:
     quantile: str = "fast"  # studentized range quantile: "fast" quadrature or "scipy" (tukey.py)
     chunk_size: int = 2048  # most trials per engine call (does not change results)
     lookahead: int = 1  # race iterations per block after epsilon; 0 = auto (does not change results)
+    eta_rule: str = "literal"  # reading of eq. 9 (race.ETA_RULES); "literal" = the paper's method
+    escape: str = "none"  # trapped-cycle escape (escape.py): "none" = the paper's method, or "restart"
+    escape_candidates: int = 8  # fresh random sets tried by an escape (besides the current set)
+    escape_trials: int = 10  # trials per candidate set of an escape (counted in the run's budget)
     source: str = "<dict>"
     yaml_text: str = ""
 
@@ -122,7 +126,18 @@ class Experiment:
             ],
             "grids": {k: list(v) for k, v in self.grids.items()},
             "baselines": None if self.baselines is None else self.baselines.resolved(),
+            **self._variant_fields(),
         }
+
+    def _variant_fields(self) -> dict[str, Any]:
+        """Return the non-default method variants (absent for the paper's method: its hash stays)."""
+        out: dict[str, Any] = {}
+        if self.eta_rule != "literal":
+            out["eta_rule"] = self.eta_rule
+        if self.escape != "none":
+            out.update(escape=self.escape, escape_candidates=self.escape_candidates,
+                       escape_trials=self.escape_trials)
+        return out
 
     def config_hash(self) -> str:
         """Hash ``resolved()``: a results store refuses to mix different experiments."""

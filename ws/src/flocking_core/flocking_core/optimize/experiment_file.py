@@ -17,6 +17,7 @@ from flocking_core.trial.spec import TrialSpec
 
 from . import experiment_checks as check
 from .experiment import BASELINE_METHODS, BaselineConfig, Condition, Experiment, ExperimentError
+from .race import ETA_RULES
 
 EXPERIMENTS_DIR = Path(__file__).resolve().parent / "experiments"
 CONTROLLERS = tuple(law.CONTROLLERS)  # the controller names, LD first
@@ -25,7 +26,8 @@ _TOP_KEYS = {
     "name", "description", "seed", "runs", "timeout", "optimizer", "conditions",
     "controllers", "grids", "baselines", "runner",
 }
-_OPT_KEYS = {"cycles", "eta", "gamma", "epsilon", "max_iterations", "eval_trials", "quantile"}
+_OPT_KEYS = {"cycles", "eta", "gamma", "epsilon", "max_iterations", "eval_trials", "quantile", "eta_rule", "escape",
+             "escape_candidates", "escape_trials"}
 _COND_KEYS = {"name", "world", "theta", "controller"}
 _BASE_KEYS = {"methods", "budget", "trials_per_suggestion", "batch", "checkpoints", "controllers"}
 _RUNNER_KEYS = {"chunk_size", "lookahead"}
@@ -102,7 +104,20 @@ def _optimizer(data: Mapping[str, Any], source: str) -> dict[str, Any]:
     if quantile not in ("fast", "scipy"):
         raise check.fail(source, "optimizer.quantile", f"expected 'fast' or 'scipy', got {quantile!r}")
     return {"cycles": cycles, "eta": eta, "gamma": gamma, "epsilon": epsilon, "max_iterations": max_iter,
-            "eval_trials": eval_trials, "quantile": quantile}
+            "eval_trials": eval_trials, "quantile": quantile, **_variants(opt, source)}
+
+
+def _variants(opt: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """Return the method variants of the ``optimizer`` section (defaults: the paper's method)."""
+    eta_rule = opt.get("eta_rule", "literal")
+    if eta_rule not in ETA_RULES:
+        raise check.fail(source, "optimizer.eta_rule", f"expected one of {', '.join(ETA_RULES)}, got {eta_rule!r}")
+    escape = opt.get("escape", "none")
+    if escape not in ("none", "restart"):
+        raise check.fail(source, "optimizer.escape", f"expected 'none' or 'restart', got {escape!r}")
+    candidates = check.integer(opt.get("escape_candidates", 8), source, "optimizer.escape_candidates", 1)
+    trials = check.integer(opt.get("escape_trials", 10), source, "optimizer.escape_trials", 2)
+    return {"eta_rule": eta_rule, "escape": escape, "escape_candidates": candidates, "escape_trials": trials}
 
 
 def _controllers(data: Mapping[str, Any], source: str) -> list[str]:

@@ -232,8 +232,8 @@ class RacingRun(OptimisationRun):
                 self.current_race = (cycle, name)
                 grid = self.grids[name]
                 race = Race(grid, self.exp.eta, self.exp.gamma, self.exp.epsilon, self.exp.max_iterations,
-                            self.lookahead, self.exp.quantile)
-                used_before = self.trials_used
+                            self.lookahead, self.exp.quantile, self.exp.eta_rule)
+                used_before, told, completed = self.trials_used, 0, 0
                 while not race.done:
                     block: Block = {}
                     where: Dict[TrialKey, Tuple[int, int]] = {}
@@ -242,6 +242,7 @@ class RacingRun(OptimisationRun):
                         block[req.key] = req
                         where[req.key] = (i, j)
                     results = yield block
+                    told, completed = told + len(block), completed + sum(1 for k in block if results[k][4])
                     race.tell({where[k]: -results[k][3] for k in block})
                     self.trials_used = used_before + race.trials
                 out = race.outcome
@@ -249,7 +250,9 @@ class RacingRun(OptimisationRun):
                 cycle_trials += out.trials
                 self.indices[name] = out.chosen_index
                 self.params = self.params.replace(**{name: grid[out.chosen_index]})
-                self.races.append({"cycle": cycle, "param": name, **out.as_dict()})
+                self.races.append({"cycle": cycle, "param": name, **out.as_dict(),
+                                   "completed": completed / max(1, told)})
+            cycle_trials += yield from self._after_cycle(cycle)
             self.cycle = cycle
             self.current_race = None
             cum = self.cycle_records[-1]["cum_race_trials"] + cycle_trials
@@ -258,6 +261,11 @@ class RacingRun(OptimisationRun):
                  "race_trials": cycle_trials, "cum_race_trials": cum}
             )
             self._open_eval(cycle, self.params, {"cum_race_trials": cum})
+
+    def _after_cycle(self, cycle: int) -> Generator[Block, Dict[TrialKey, ResultRow], int]:
+        """Yield extra blocks between a cycle's races and its evaluation; return their trials (none here)."""
+        return 0
+        yield  # a generator  # pragma: no cover
 
     def summary(self) -> dict:
         """Return the initial set, per cycle the chosen set, evaluation and races; totals and cap hits."""

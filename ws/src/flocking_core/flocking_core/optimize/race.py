@@ -11,6 +11,14 @@ lies *above* P_max, so the rule removes x_i when ``P_max - mean_i > D - eta * |P
 ``D < eta * |P_max|`` every other point goes, the best one included-by-margin, and the race stops
 (SPEC section 4: intended).
 
+``eta_rule`` selects a reading of the rule (the paper's method, and the default, is ``literal``):
+
+- ``literal``: eq. 9 as written, above.
+- ``tukey``: Tukey HSD only, no margin: remove x_i when ``P_max - mean_i > D``.
+- ``intent``: the paper's stated intent ("if all remaining design points are determined to be less
+  than eta worse than the maximum, the optimization stops"): remove x_i when ``P_max - mean_i > D``,
+  and stop (best mean) once every remaining gap satisfies ``P_max - mean_i + D <= eta * |P_max|``.
+
 Ask/tell: ``ask()`` returns the (design point index, iteration) pairs still needed before the next
 decision; no decision is taken before iteration epsilon + 1, so the first ask returns iterations
 1..epsilon+1 for every point at once (larger batches, same result). ``tell`` takes performances.
@@ -26,21 +34,32 @@ import numpy as np
 
 from .tukey import critical_difference
 
-__all__ = ["Race", "RaceOutcome", "removal_mask"]
+__all__ = ["Race", "RaceOutcome", "removal_mask", "ETA_RULES"]
+
+ETA_RULES = ("literal", "tukey", "intent")
 
 PointIter = Tuple[int, int]  # (design point index, iteration j >= 1)
 
 
-def removal_mask(means: np.ndarray, d: float, eta: float) -> Tuple[np.ndarray, int]:
+def removal_mask(means: np.ndarray, d: float, eta: float, rule: str = "literal") -> Tuple[np.ndarray, int]:
     """Points removed by eq. 9, and the index m of P_max (the best mean, first on ties).
 
     ``means`` are the active points' mean performances (y = -C). Returns (mask, m): mask[i] is
-    True where ``(1 - eta) * P_max - means[i] > d`` and i != m.
+    True where ``(1 - eta) * P_max - means[i] > d`` (rule ``literal``) or ``P_max - means[i] > d``
+    (``tukey``, ``intent``) and i != m. Under ``intent`` every other point is removed as well once
+    all of them lie demonstrably within the margin (``P_max - means[i] + d <= eta * |P_max|``).
     """
     means = np.asarray(means, dtype=np.float64)
     m = int(np.argmax(means))
     p_max = means[m]
-    mask = (1.0 - eta) * p_max - means > d
+    if rule == "literal":
+        mask = (1.0 - eta) * p_max - means > d
+    elif rule in ("tukey", "intent"):
+        mask = p_max - means > d
+        if rule == "intent" and np.all(p_max - means[~mask] + d <= eta * abs(p_max)):
+            mask = np.ones_like(mask)
+    else:
+        raise ValueError(f"unknown eta rule {rule!r} (known: {', '.join(ETA_RULES)})")
     mask[m] = False
     return mask, m
 
@@ -82,6 +101,7 @@ class Race:
     epsilon: iterations before the first elimination test (tests run once j > epsilon), >= 2.
     max_iterations: the iteration cap for ties (>= epsilon + 1).
     quantile: how the studentized range quantile is computed ("fast" or "scipy", see tukey).
+    eta_rule: the reading of eq. 9 (``ETA_RULES``; "literal" is the paper's method).
     lookahead: iterations asked per block after the first test (1 = the paper's one at a time).
     Asking L > 1 speculatively gives bigger batches when few races run; the decisions, and so
     the outcome, do not change (results are consumed in iteration order); the trials of points
@@ -97,6 +117,7 @@ class Race:
         max_iterations: int,
         lookahead: int = 1,
         quantile: str = "fast",
+        eta_rule: str = "literal",
     ) -> None:
         if len(values) < 1:
             raise ValueError("a race needs at least one design point")
@@ -115,6 +136,9 @@ class Race:
             raise ValueError(f"lookahead must be >= 1, got {lookahead}")
         self.lookahead = int(lookahead)
         self.quantile = quantile
+        if eta_rule not in ETA_RULES:
+            raise ValueError(f"unknown eta rule {eta_rule!r} (known: {', '.join(ETA_RULES)})")
+        self.eta_rule = eta_rule
         self.told = 0  # results received, speculative ones included
         self.active: List[int] = list(range(len(self.values)))
         self.samples: Dict[int, List[float]] = {i: [] for i in self.active}
@@ -179,7 +203,7 @@ class Race:
             if j > self.epsilon:
                 mat = np.array([self.samples[i] for i in self.active])
                 d = critical_difference(mat, self.gamma, self.quantile)
-                mask, _ = removal_mask(mat.mean(axis=1), d, self.eta)
+                mask, _ = removal_mask(mat.mean(axis=1), d, self.eta, self.eta_rule)
                 for i, gone in zip(list(self.active), mask):
                     if gone:
                         self.eliminated_at[i] = j

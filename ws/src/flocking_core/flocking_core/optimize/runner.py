@@ -21,6 +21,7 @@ from flocking_core.jit_cache import KERNEL_MODULES
 
 from .backends import Backend, InlineBackend
 from .baselines import BaselineRun
+from .escape import racing_run
 from .experiment import Experiment, select
 from .keys import ResultRow, TrialRequest
 from .optimizer import OptimisationRun, RacingRun
@@ -109,7 +110,7 @@ class ExperimentRunner:
         self.evaluated_by_job: Dict[JobId, int] = {}
         for cond in self.conditions:
             for run in range(self.n_runs):
-                self._add(RacingRun(exp, cond, run, self.lookahead))
+                self._add(racing_run(exp, cond, run, self.lookahead))
                 if exp.baselines is not None and exp.baselines.applies_to(cond):
                     if exp.baselines.budget == "match":
                         self._deferred[(cond.name, run, "race")] = list(exp.baselines.methods)

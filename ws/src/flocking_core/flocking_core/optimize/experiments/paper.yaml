@@ -10,14 +10,18 @@ timeout: 600.0            # s of simulated time per trial (SPEC section 3)
 
 optimizer:
   cycles: 10              # cycles per run (cycle 0 = the random initial set)
-  eta: 0.05               # margin: stop racing once the rest are within 5 % of the best
+  # eta: eq. 9 applied literally (race.py): with y = -C < 0, (1 - eta)*P_max = P_max + eta*|P_max|, so a
+  # point goes once its gap to the best, P_max - mean_i, exceeds D - eta*|P_max|, and the race ends (best
+  # mean) as soon as D < eta*|P_max| (every other point goes at once; at D = eta*|P_max| all but exact ties).
+  # It is not "stop once the rest are within 5 % of the best" (that reading is optimizer.eta_rule: intent).
+  eta: 0.05
   gamma: 0.05             # significance of the Tukey HSD critical difference
   epsilon: 10             # iterations before the first elimination test (tests once j > epsilon)
   # Iteration cap for ties (not in the paper); a capped race picks the best mean and is reported.
-  # With this cost the eta rule only stops a race once D < eta*|P_max| (~0.14 for C ~ 2.8), which
-  # at the observed within-point std (~1.3, heavy-tailed by timeouts) needs ~1500 iterations, so
-  # races between near-equivalent points end at the cap. 30 (= 3 x epsilon) halves a run's trials
-  # against 60 (~15k instead of ~27k) for the same final cost within noise (measured, Obs1NF run 0).
+  # Measured in the full experiment (docs/paper_report, "How the races ended"): the eta rule ends most
+  # races early, Obs1NF at a median of 11 iterations (the first test) and none at the cap; the cap ends
+  # 0/800 Obs1NF, 121/800 Obs1F, 30/800 Obs2NF and 503/800 Obs2F races, where timeouts make the cost
+  # heavy-tailed and D stays at 0.3-0.6 x |P_max|.
   max_iterations: 30
   eval_trials: 30         # trials of the per-cycle evaluation
 
