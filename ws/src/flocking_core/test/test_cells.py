@@ -40,15 +40,16 @@ def test_neighbours_are_the_same_in_the_same_order(seed, n, sensor_range, limit)
     d2 = np.empty((n, n))
     pairwise_d2(px, py, d2)
     start, coords, key = new_sorted_cells(n)
-    sort_cells(px, py, sensor_range, start, coords, key)
-    visit = np.zeros((9, 2), dtype=np.int64)
+    h = sensor_range / (2 if seed % 2 else 1)  # cells of the range (3 x 3 scanned) or of half of it (5 x 5)
+    sort_cells(px, py, h, start, coords, key)
+    visit = np.zeros((25, 2), dtype=np.int64)
     for noise in (0.0, 0.05):
         for i in range(n):
             direct = [np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n)]
             celled = [np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n)]
             k1 = sense_neighbours(i, px, py, cos_h, sin_h, d2, sensor_range, limit, noise, noise, 7, 3, *direct)
             k2 = sense_neighbours_cells(i, px, py, cos_h, sin_h, sensor_range, limit, noise, noise, 7, 3,
-                                        sensor_range, start, coords, visit, *celled)
+                                        h, start, coords, visit, *celled)
             assert k1 == k2
             for a, b in zip(direct, celled):
                 assert np.array_equal(a[:k1], b[:k2])
@@ -65,7 +66,7 @@ def test_ir_readings_are_the_same():
     h = 2 * ROBOT.radius + ROBOT.ir_trigger
     start, coords, key = new_sorted_cells(n)
     sort_cells(px, py, h, start, coords, key)
-    visit = np.zeros((9, 2), dtype=np.int64)
+    visit = np.zeros((25, 2), dtype=np.int64)
     angles = ROBOT.ir_angle_array()
     ir_cos, ir_sin = np.cos(angles), np.sin(angles)
     near = np.zeros(n, dtype=np.int64)

@@ -35,7 +35,7 @@ def cell_commands(lo: int, hi: int, px: np.ndarray, py: np.ndarray, heading: np.
     ranges, bear_x, bear_y = np.zeros(size), np.zeros(size), np.zeros(size)
     head_x, head_y = np.zeros(size), np.zeros(size)
     ir = np.empty(ir_cos.shape[0])
-    visit = np.zeros((9, 2), dtype=np.int64)
+    visit = np.zeros((25, 2), dtype=np.int64)
     near = np.zeros(max(n, 1), dtype=np.int64)
     radius, ir_trigger = robot[0], robot[5]
     for i in range(lo, hi):
@@ -44,7 +44,7 @@ def cell_commands(lo: int, hi: int, px: np.ndarray, py: np.ndarray, heading: np.
             right[i] = 0.0
             continue
         count = sense_neighbours_cells(i, px, py, cos_h, sin_h, sensing[1], limit, sensing[2], sensing[3], seed,
-                                       step, sensing[1], start_s, coords_s, visit, order, ranges, bear_x, bear_y)
+                                       step, 0.5 * sensing[1], start_s, coords_s, visit, order, ranges, bear_x, bear_y)
         if controller == CONTROLLER_BOIDS:
             for k in range(count):
                 j = order[k]

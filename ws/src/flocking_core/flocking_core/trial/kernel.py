@@ -101,7 +101,7 @@ def simulate_trial(params: np.ndarray, theta: float, seed: int, max_steps: int, 
             new, spread = begin_cycle_points(seed, step, period_steps, theta, failure_cap, px, py, failed, fail_step,
                                              spread_pairs, working)
             if cells:
-                sort_cells(px, py, sense_range, start_s, coords_s, key)
+                sort_cells(px, py, 0.5 * sense_range, start_s, coords_s, key)
                 sort_cells(px, py, ir_side, start_i, coords_i, key)
             else:
                 pairwise_d2(px, py, d2)

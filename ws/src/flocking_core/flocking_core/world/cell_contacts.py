@@ -28,7 +28,7 @@ def close_pairs(px: np.ndarray, py: np.ndarray, h: float, first: int, after: int
     """Pairs (i, j > i) nearer than ``h`` (m), from (first, after) on in (i, j) order, as a (pairs, 2) array.
 
     Sorts the robots into the grid (``start``, ``coords``, ``key``; cells of side h) first;
-    ``visit`` (9, 2) and ``near`` (n,) are scratch.
+    ``visit`` (25, 2) and ``near`` (n,) are scratch.
     """
     n = px.shape[0]
     sort_cells(px, py, h, start, coords, key)
@@ -37,7 +37,7 @@ def close_pairs(px: np.ndarray, py: np.ndarray, h: float, first: int, after: int
     count = 0
     for i in range(first, n):
         found = 0
-        for q in range(query_runs(px[i], py[i], h, start, visit)):
+        for q in range(query_runs(px[i], py[i], h, 1, start, visit)):
             for k in range(visit[q, 0], visit[q, 1]):
                 j = int(coords[2, k])
                 ddx = coords[0, k] - px[i]
@@ -70,7 +70,7 @@ def resolve_contacts_cells(px: np.ndarray, py: np.ndarray, movable: np.ndarray, 
     n = px.shape[0]
     reach2 = 4.0 * radius * radius
     slack = CONTACT_SLACK * radius
-    visit = np.zeros((9, 2), dtype=np.int64)
+    visit = np.zeros((25, 2), dtype=np.int64)
     for i in range(n):
         pushed[i] = False
         if movable[i]:

@@ -1,7 +1,7 @@
 """Range/bearing and IR casts over a cell list: the results of ``sensing`` without its (n, n) distances (numba).
 
 Two sorted grids (``flocking_core.world.cells.sort_cells``) hold every robot at the poses of the
-cycle: one with cells of side h >= the sensor range, one with h >= the IR robot reach
+cycle: one with cells of side h >= half the sensor range, one with h >= the IR robot reach
 (2 * radius + cast range); a query reads the robots of its buckets in contiguous runs. Squared
 distances are computed as ``sensing.pairwise_d2`` computes them, and ties in range are broken by
 robot index, so the neighbours, their order and every IR reading are identical to the direct
@@ -22,16 +22,18 @@ def sense_neighbours_cells(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.nda
                            sensor_range: float, limit: int, range_noise: float, bearing_noise: float, seed: int,
                            step: int, h: float, start: np.ndarray, coords: np.ndarray, visit: np.ndarray,
                            order: np.ndarray, ranges: np.ndarray, bear_x: np.ndarray, bear_y: np.ndarray) -> int:
-    """``sensing.sense_neighbours`` of robot ``i`` over a sorted grid (cells of side ``h`` >= sensor_range, m).
+    """``sensing.sense_neighbours`` of robot ``i`` over a sorted grid (cells of side ``h`` >= sensor_range / 2, m).
 
-    ``start``, ``coords``: the grid (``cells.sort_cells``); ``visit`` (9, 2): scratch. Returns k.
+    ``start``, ``coords``: the grid (``cells.sort_cells``); ``visit`` (25, 2): scratch. Returns k.
+    Cells of half the range: the 5 x 5 cells scanned cover 6.25 M^2 against 9 M^2 for 3 x 3.
     """
     x = px[i]
     y = py[i]
+    span = 1 if h >= sensor_range else 2
     range2 = sensor_range * sensor_range
     worst = range2  # no robot farther than this can enter the list any more (ties by index may)
     count = 0
-    for q in range(query_runs(x, y, h, start, visit)):
+    for q in range(query_runs(x, y, h, span, start, visit)):
         for k in range(visit[q, 0], visit[q, 1]):
             ddx = coords[0, k] - x
             ddy = coords[1, k] - y
@@ -67,7 +69,7 @@ def cast_ir_cells(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin
                   start: np.ndarray, coords: np.ndarray, visit: np.ndarray, near: np.ndarray, out: np.ndarray) -> None:
     """``sensing.cast_ir`` of robot ``i`` over a sorted grid (cells of side >= 2 radius + cast_range, m).
 
-    ``start``, ``coords``: the grid (``cells.sort_cells``); ``visit`` (9, 2) and ``near``: scratch.
+    ``start``, ``coords``: the grid (``cells.sort_cells``); ``visit`` (25, 2) and ``near``: scratch.
     """
     x = px[i]
     y = py[i]
@@ -76,7 +78,7 @@ def cast_ir_cells(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin
     mask = grid_mask(grid, x, y)
     reach2 = (2.0 * radius + cast_range) ** 2
     found = 0
-    for q in range(query_runs(x, y, h, start, visit)):
+    for q in range(query_runs(x, y, h, 1, start, visit)):
         for k in range(visit[q, 0], visit[q, 1]):
             ddx = coords[0, k] - x
             ddy = coords[1, k] - y

@@ -1,9 +1,9 @@
 """A uniform grid of cells (a cell list) over the plane, folded into O(n) memory (numba, world frame, m).
 
 Robot r lies in cell (col, row) = (floor(x / h), floor(y / h)) of side h. The plane's cells are
-folded onto a table of c x c buckets (c a power of two >= 4, c^2 >= 2n): cell (col, row) goes to
+folded onto a table of c x c buckets (c a power of two >= 8, c^2 >= 2n): cell (col, row) goes to
 bucket (col mod c) + c * (row mod c), so the memory is a few words per robot whatever the arena's
-size, the 9 cells around any point fall in 9 distinct buckets, and cells side by side in a row
+size, the 5 x 5 cells around any point fall in 25 distinct buckets, and cells side by side in a row
 are buckets side by side. Cells far apart may share a bucket: a query checks distances, so it
 finds every robot within h of a point exactly once, in no particular order; each caller that
 needs an order sorts by robot index, which keeps its results identical to a loop over all robots
@@ -22,8 +22,8 @@ from numba import njit
 
 @njit(cache=True, error_model="numpy")
 def table_side(n: int) -> int:
-    """Return c, the side of the bucket table for ``n`` robots: the least power of two >= 4 with c^2 >= 2n."""
-    side = 4
+    """Return c, the side of the bucket table for ``n`` robots: the least power of two >= 8 with c^2 >= 2n."""
+    side = 8
     while side * side < 2 * n:
         side *= 2
     return side
@@ -93,19 +93,21 @@ def sort_cells(px: np.ndarray, py: np.ndarray, h: float, start: np.ndarray, coor
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def query_runs(x: float, y: float, h: float, start: np.ndarray, runs: np.ndarray) -> int:
-    """Write the runs [lo, hi) of ``coords`` that hold the 3 x 3 cells around (x, y) into ``runs`` (9, 2).
+def query_runs(x: float, y: float, h: float, span: int, start: np.ndarray, runs: np.ndarray) -> int:
+    """Write the runs [lo, hi) of ``coords`` holding the cells within ``span`` (1 or 2) cells of (x, y) into ``runs``.
 
-    The centre row comes first; buckets side by side make one run. Returns the number of runs.
+    ``runs`` is (25, 2) scratch; the centre row comes first, buckets side by side make one run.
+    Returns the number of runs. Every robot within span * h (m) of (x, y) is in them, once.
     """
     side = int(math.sqrt(start.shape[0] - 1) + 0.5)
     col = cell_coord(x, h)
     row = cell_coord(y, h)
+    width = 2 * span + 1
     count = 0
     last = -2
-    for dr in range(3):
-        base = ((row + (dr + 1) % 3 - 1) & (side - 1)) * side
-        for dc in range(-1, 2):
+    for dr in range(width):
+        base = ((row + (dr + span) % width - span) & (side - 1)) * side
+        for dc in range(-span, span + 1):
             b = base + ((col + dc) & (side - 1))
             if b == last + 1:
                 runs[count - 1, 1] = start[b + 1]
