@@ -105,10 +105,13 @@ def bench_ros(args: argparse.Namespace) -> dict[str, Any]:
 
     check_world(args.world)
     args.mode = "lockstep"
+    started = time.monotonic()
     graph = Graph(graph_config(args, args.world)).start()
     try:
         with TrialClient(timeout=60.0) as client:
-            client.wait_ready(timeout=120.0)
+            client.wait_ready(timeout=600.0)
+            ready_s = time.monotonic() - started  # every process started and every endpoint matched
+            participants = len(graph.processes) + 1  # one DDS participant per process, this client's included
             client.run_trial(world=args.world, theta=0.0, seed=args.seed + 1000, timeout=5.0)  # warm-up
             client.sim_stats()
             outcome = client.run_trial(world=args.world, theta=args.theta, seed=args.seed, timeout=args.timeout)
@@ -120,7 +123,8 @@ def bench_ros(args: argparse.Namespace) -> dict[str, Any]:
             "cycles": stats.get("cycles"), "go_wait_ms_mean": stats.get("go_wait_ms_mean"),
             "cmd_phase_ms_mean": stats.get("cmd_phase_ms_mean"), "watchdog_stops": stats.get("watchdog_stops"),
             "world": args.world, "robots": len(outcome.robots), "backend": args.backend, "executor": args.executor,
-            "ld_processes": args.ld_processes, "compose": args.compose, "cost": outcome.C,
+            "ld_processes": args.ld_processes, "participants": participants, "ready_s": ready_s,
+            "compose": args.compose, "cost": outcome.C,
             "completed": outcome.completed, "cpus": len(os.sched_getaffinity(0))}
 
 

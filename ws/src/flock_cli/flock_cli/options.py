@@ -106,8 +106,8 @@ def graph_config(args: argparse.Namespace, world: str, record_dir: str = "") -> 
         raise ValueError(f"--dt must be in [0.01, 1] s, got {args.dt}")
     if not 0.01 <= args.watchdog <= 600:
         raise ValueError(f"--watchdog must be in [0.01, 600] s, got {args.watchdog}")
-    if not 1 <= args.ld_processes <= 64:
-        raise ValueError(f"--ld-processes must be in [1, 64], got {args.ld_processes}")
+    if not 1 <= args.ld_processes <= 256:  # one DDS participant each: see docs/ros_graph.md for the measured range
+        raise ValueError(f"--ld-processes must be in [1, 256], got {args.ld_processes}")
     if args.reposition == "drive" and (args.sensing != "tracker" or args.mode != "realtime"):
         raise ValueError("--reposition drive needs --sensing tracker --mode realtime: the robots are driven on the "
                          "tracked poses of a world that keeps moving between trials")

@@ -197,7 +197,9 @@ def stop_check(swarm: Swarm) -> dict[str, Any]:
     finished = {cid: docker_cli.inspect(cid, "{{.State.FinishedAt}}") for cid in [*names.values(), *robots]}
     stopped_clean = sum("stopped by SIGTERM" in docker_cli.run(["docker", "logs", cid], check=False).stderr
                         for cid in robots)
+    services = {cid: name for name, cid in names.items()} | {cid: f"robot_{k}" for k, cid in enumerate(robots)}
     return {"stop_s": round(seconds, 2), "exit_codes": sorted(set(codes.values())),
+            "killed_after_grace": sorted(services[cid] for cid, code in codes.items() if code == 137),
             "robots_stopped_before_sim": all(finished[cid] <= finished[names["sim"]] for cid in robots),
             "robots_logged_stop": stopped_clean}
 
@@ -234,7 +236,7 @@ def bench_containers(args: argparse.Namespace) -> dict[str, Any]:
         figures.update(reference_costs(spec, args.seed, args.theta))
         figures["costs_equal"] = figures["containers_C"] == figures["batch_engine_C"] == \
             figures["single_process_graph_C"]
-        figures["kill"] = kill_check(swarm, args.kill_robot, args.seed + 100, args.theta)
+        figures["kill"] = kill_check(swarm, args.kill_robot, args.seed + 100, 0.0)  # no random failure first
         figures["stop"] = stop_check(swarm)
     finally:
         swarm.compose("down", "--volumes", "--timeout", "5", timeout=600)
