@@ -11,7 +11,17 @@ import argparse
 import sys
 from typing import Sequence
 
-from flock_cli import bench, calibrate_cli, graph_cli, lab_cli, optimize_cli, protocol_cli, robot_cli, trial_cli
+from flock_cli import (
+    bench,
+    calibrate_cli,
+    graph_cli,
+    lab_cli,
+    optimize_cli,
+    protocol_cli,
+    robot_cli,
+    study_cli,
+    trial_cli,
+)
 from flock_cli.containers import cli as containers_cli
 from flock_cli.options import FORMATTER
 from flock_cli.signals import Terminated, install_termination_handlers
@@ -21,7 +31,8 @@ from flocking_ros.security import security_refusal
 
 USER_ERRORS: tuple[type[BaseException], ...] = (ParameterError, WorldError, ValueError, OSError)
 # the order ``flock --help`` lists
-COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, robot_cli, containers_cli, protocol_cli, calibrate_cli)
+COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, robot_cli, containers_cli, protocol_cli, calibrate_cli,
+            study_cli)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -15,7 +15,7 @@ import numpy as np
 
 from flocking_core.optimize.analysis import ANOVA_P, oneway_p
 
-__all__ = ["anova_power", "min_detectable_f", "cohens_f", "welch_ci", "at_least_power", "curve_pair_test"]
+__all__ = ["anova_power", "min_detectable_f", "cohens_f", "welch_ci", "mean_ci", "at_least_power", "curve_pair_test"]
 
 
 def anova_power(f: float, k: int, n: int, alpha: float = ANOVA_P) -> float:
@@ -69,6 +69,18 @@ def welch_ci(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> tuple[float, 
     dof = (va + vb) ** 2 / (va * va / (a.size - 1) + vb * vb / (b.size - 1))
     half = float(t_dist.ppf(0.5 + level / 2.0, dof)) * se
     return diff, diff - half, diff + half
+
+
+def mean_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
+    """Return the mean of ``x`` and its t confidence interval (lo, hi), e.g. of paired differences."""
+    from scipy.stats import t as t_dist
+
+    x = np.asarray(x, dtype=float)
+    m = float(x.mean())
+    if x.size < 2 or x.std() <= 1e-15:
+        return m, m, m
+    half = float(t_dist.ppf(0.5 + level / 2.0, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
+    return m, m - half, m + half
 
 
 def at_least_power(powers: Sequence[float], m: int = 2) -> float:

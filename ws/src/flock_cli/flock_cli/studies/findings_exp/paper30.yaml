@@ -1,7 +1,5 @@
-# The paper's optimisation experiment (SPEC section 4, paper section III-B / IV-A):
-# 4 conditions x 10 runs x 10 cycles, eta = gamma = 0.05, epsilon = 10.
-#   flock optimize --experiment paper          # results/paper.sqlite, resumable
-#   flock report results/paper.sqlite
+# paper.yaml with 30 runs per condition (issue 14, docs/FINDINGS.md): the same seed, so runs 0-9 are the
+# paper experiment's runs trial for trial (--runs 10 selects them).
 name: findings30
 description: Off-line optimisation of the 8 LD parameters, Obs1/Obs2 with and without failures.
 seed: 20070410            # experiment seed: every trial seed and initial set derives from it

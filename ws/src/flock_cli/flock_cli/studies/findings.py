@@ -1,0 +1,131 @@
+"""The findings of the paper's Section IV-A, tested on stored optimisation runs (issue 14).
+
+Each finding is stated, tested the way the paper did (pointwise one-way ANOVA of the frequency
+curves, p < .01, "> 1 significant point"; one-way ANOVA of performances), given a 95 % confidence
+interval and the power that the runs per condition have (and 30 would have), and called held or not
+held. Inputs are the run summaries of a results store (``flock optimize``); ``runs`` selects runs
+0..runs-1, so one 30-run store answers for 10 runs and for 30.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from flocking_core.optimize.analysis import ANOVA_P, FREQ_FIRST_CYCLE, frequency_curves, oneway_p
+from flocking_core.optimize.store import ResultStore
+
+from .findings_stats import anova_power, cohens_f, curve_pair_test, min_detectable_f, welch_ci
+
+__all__ = ["load_runs", "settled_performance", "mean_choice", "judge_findings", "ORDER", "PARAMS"]
+
+ORDER = ("Obs1NF", "Obs1F", "Obs2NF", "Obs2F")  # the paper's ordering, best first
+PARAMS = ("V", "N", "C", "M", "K0", "K1", "K2", "P")
+Runs = dict[str, list[dict[str, Any]]]
+
+
+def load_runs(db: str, experiment: str, runs: int, method: str = "race") -> Runs:
+    """Return per condition the finished run summaries 0..runs-1 of ``experiment`` (sorted by run)."""
+    out: Runs = {}
+    with ResultStore(db, readonly=True) as store:
+        for r in store.runs(experiment, method=method):
+            if r["done"] and r["run"] < runs:
+                out.setdefault(r["condition"], []).append(r)
+    return {c: sorted(v, key=lambda r: r["run"]) for c, v in out.items()}
+
+
+def settled_performance(run: dict[str, Any], first: int = FREQ_FIRST_CYCLE) -> float:
+    """Return a run's mean evaluated performance -C over cycles >= ``first`` (the settled cycles)."""
+    vals = [-c["eval"]["mean_C"] for c in run["cycles"] if c["cycle"] >= first and c.get("eval")]
+    return float(np.mean(vals))
+
+
+def mean_choice(run: dict[str, Any], param: str, grid: Sequence[float], first: int = FREQ_FIRST_CYCLE) -> float:
+    """Return the mean value of ``param`` chosen in cycles >= ``first``."""
+    return float(np.mean([grid[c["indices"][param]] for c in run["cycles"] if c["cycle"] >= first]))
+
+
+def _pair(a: np.ndarray, b: np.ndarray) -> dict[str, Any]:
+    """Compare two samples: difference and 95 % CI, ANOVA p, Cohen's f, power now and at 30 runs."""
+    diff, lo, hi = welch_ci(a, b)
+    f = cohens_f([a, b])
+    n = min(a.size, b.size)
+    return {"diff": diff, "ci": (lo, hi), "p": oneway_p([a, b]), "f": f,
+            "power_n": anova_power(min(f, 10.0), 2, n), "power_30": anova_power(min(f, 10.0), 2, 30),
+            "mdd_80": 2.0 * min_detectable_f(2, n) * math.sqrt(0.5 * (a.var(ddof=1) + b.var(ddof=1)))}
+
+
+def _order(runs: Runs) -> dict[str, Any]:
+    """Obs1NF > Obs1F > Obs2NF > Obs2F in settled performance (cycles 4-10), pair by pair."""
+    perf = {c: np.array([settled_performance(r) for r in runs[c]]) for c in ORDER}
+    pairs = {f"{a} > {b}": _pair(perf[a], perf[b]) for a, b in zip(ORDER, ORDER[1:])}
+    held = all(v["diff"] > 0 for v in pairs.values())
+    return {"means": {c: float(perf[c].mean()) for c in ORDER}, "pairs": pairs, "held": held,
+            "all_significant": all(v["p"] < ANOVA_P for v in pairs.values())}
+
+
+def _first_settled(runs: list[dict[str, Any]], cycles: int) -> int:
+    """Return the first cycle c from which the ANOVA over cycles c..last finds no difference (p >= .01)."""
+    m = np.array([[-c["eval"]["mean_C"] for c in r["cycles"]] for r in runs])
+    for c in range(1, cycles):
+        if oneway_p([m[:, k] for k in range(c, cycles + 1)]) >= ANOVA_P:
+            return c
+    return cycles
+
+
+def _convergence(runs: Runs) -> dict[str, Any]:
+    """Find per condition the first cycle after which performance is stable (paper: 4)."""
+    first = {c: _first_settled(runs[c], len(runs[c][0]["cycles"]) - 1) for c in ORDER}
+    return {"first_settled_cycle": first, "held": all(v <= 4 for v in first.values())}
+
+
+def _trapped(runs: Runs) -> dict[str, Any]:
+    """No run is left far behind (paper: small std, 'not susceptible to being trapped')."""
+    out: dict[str, Any] = {}
+    for c in ORDER:
+        cost = np.array([-settled_performance(r) for r in runs[c]])
+        med = float(np.median(cost))
+        out[c] = {"trapped_runs": [int(r["run"]) for r, x in zip(runs[c], cost) if x > 2.0 * med],
+                  "median_cost": med, "std_cost": float(cost.std(ddof=1)), "worst_cost": float(cost.max())}
+    return {"per_condition": out, "held": not any(v["trapped_runs"] for v in out.values())}
+
+
+def _curves(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str, dict[str, np.ndarray]]:
+    """Return per parameter and condition the frequency curves (runs x points)."""
+    return {p: {c: frequency_curves(runs[c], p, len(grids[p])) for c in ORDER} for p in PARAMS}
+
+
+def _curve_pairs(curves: dict, grids: Mapping[str, Sequence[float]],
+                 pairs: Sequence[tuple[str, str]]) -> dict[str, dict[str, Any]]:
+    """Return per parameter and pair of conditions the paper's curve test (``curve_pair_test``)."""
+    return {p: {f"{a} vs {b}": curve_pair_test(curves[p][a], curves[p][b], list(grids[p])) for a, b in pairs}
+            for p in PARAMS}
+
+
+def judge_findings(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str, Any]:
+    """Test every finding of Section IV-A on ``runs``; returns JSON-ready results with verdicts."""
+    curves = _curves(runs, grids)
+    across = _curve_pairs(curves, grids, [("Obs1NF", "Obs2NF"), ("Obs1F", "Obs2F")])
+    within1 = _curve_pairs(curves, grids, [("Obs1NF", "Obs1F")])
+    p_pair = curve_pair_test(curves["P"]["Obs2NF"], curves["P"]["Obs2F"], list(grids["P"]))
+    choice = {p: {c: np.array([mean_choice(r, p, grids[p]) for r in runs[c]]) for c in ORDER} for p in ("N", "P")}
+    n_obs1 = np.concatenate([choice["N"]["Obs1NF"], choice["N"]["Obs1F"]])
+    n_obs2 = np.concatenate([choice["N"]["Obs2NF"], choice["N"]["Obs2F"]])
+    differ_params = [p for p in PARAMS if all(v["differ"] for v in across[p].values())]
+    return {
+        "runs_per_condition": {c: len(runs[c]) for c in ORDER},
+        "order": _order(runs),
+        "convergence": _convergence(runs),
+        "not_trapped": _trapped(runs),
+        "obs1_vs_obs2_curves": {"per_param": across, "differ_in_both_pairs": differ_params,
+                                "held": bool(differ_params)},
+        "obs1_f_vs_nf_same": {"per_param": within1,
+                              "held": not any(v["differ"] for d in within1.values() for v in d.values())},
+        "obs2_smaller_n": {**_pair(n_obs2, n_obs1), "mean_obs1": float(n_obs1.mean()),
+                           "mean_obs2": float(n_obs2.mean()), "held": bool(n_obs2.mean() < n_obs1.mean()
+                                                                            and oneway_p([n_obs1, n_obs2]) < ANOVA_P)},
+        "obs2_failures_raise_p": {"curves": p_pair, "mean_p": _pair(choice["P"]["Obs2F"], choice["P"]["Obs2NF"]),
+                                  "held": bool(p_pair["differ"] and choice["P"]["Obs2F"].mean()
+                                               > choice["P"]["Obs2NF"].mean())},
+    }

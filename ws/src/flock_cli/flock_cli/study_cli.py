@@ -1,0 +1,116 @@
+"""``flock study findings``: the paper's Section IV-A findings tested on stored runs (issue 14).
+
+Reads a results store of the paper experiment (``flock optimize``), tests every finding for each
+requested number of runs per condition, compares the trap-escape race with the paper's method on
+the same seeds, summarises the cost profiles of the modelling variants, and writes
+``OUT/findings.md`` (tables), ``OUT/findings.json`` (the figures behind them) and PNG figures.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any, Sequence
+
+from flock_cli.options import FORMATTER
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``study`` sub-command (``flock study findings ...``)."""
+    parser = sub.add_parser("study", help="studies of stored results (findings of the paper)",
+                            description="Studies of stored optimisation results.", formatter_class=FORMATTER)
+    studies = parser.add_subparsers(dest="study", metavar="STUDY")
+    studies.required = True
+    p = studies.add_parser(
+        "findings", formatter_class=FORMATTER,
+        help="test the paper's Section IV-A findings (ANOVA, CI, power), the trap-escape race, the variants",
+        description="Test each finding of the paper's Section IV-A on a results store of the paper experiment "
+        "for each --runs count (pointwise one-way ANOVA p < .01 with > 1 significant point, 95 %% CIs, power), "
+        "compare the trap-escape race with the paper's method on the same seeds, and summarise the modelling "
+        "variants' cost profiles (python -m flock_cli.studies.findings_profiles). See docs/FINDINGS.md.")
+    p.add_argument("--db", required=True, help="results store of the paper experiment (e.g. 30 runs)")
+    p.add_argument("--experiment", default="findings30", help="experiment name in --db")
+    p.add_argument("--runs", type=int, nargs="+", default=[10, 30], metavar="N", help="runs per condition to test")
+    p.add_argument("--escape-db", help="results store of the trap-escape experiment (same seeds)")
+    p.add_argument("--escape-experiment", default="escape30")
+    p.add_argument("--profiles", help="JSON-lines rows of findings_profiles")
+    p.add_argument("--out", default="docs/findings", help="output folder")
+    p.set_defaults(func=cmd_findings)
+
+
+def _findings(db: str, experiment: str, runs: Sequence[int], out: Path, data: dict[str, Any]) -> list[str]:
+    """Return the Markdown of the findings per run count; figures of the N and P curves."""
+    from flock_cli.studies.findings import judge_findings, load_runs
+    from flock_cli.studies.findings_figures import fig_curves
+    from flock_cli.studies.findings_report import curve_lines, verdict_lines
+    from flocking_core.ld.params import DEFAULT_GRIDS
+
+    grids = {k: tuple(v) for k, v in DEFAULT_GRIDS.items()}
+    lines: list[str] = []
+    groups = {}
+    for n in runs:
+        got = load_runs(db, experiment, n)
+        groups[f"runs 0-{n - 1}"] = got
+        res = judge_findings(got, grids)
+        data[f"runs_{n}"] = res
+        counts = ", ".join(f"{c} {k}" for c, k in res["runs_per_condition"].items())
+        lines += [f"### Up to {n} runs per condition ({counts})", ""] + verdict_lines(res)
+        lines += ["Frequency-curve tests per parameter:", ""] + curve_lines(res)
+    fig_curves(groups, "P", grids["P"], ("Obs2NF", "Obs2F"), out / "findings_P_obs2.png")
+    fig_curves(groups, "N", grids["N"], ("Obs1NF", "Obs1F", "Obs2NF", "Obs2F"), out / "findings_N.png")
+    return lines
+
+
+def _escape(db: str, experiment: str, escape_db: str, escape_experiment: str, out: Path,
+            data: dict[str, Any]) -> list[str]:
+    """Return the Markdown comparing the escape race with the paper's method; its figure."""
+    from flock_cli.studies.findings import load_runs
+    from flock_cli.studies.findings_escape import compare_escape, escape_lines
+    from flock_cli.studies.findings_figures import fig_escape
+
+    paper, esc = load_runs(db, experiment, 1000), load_runs(escape_db, escape_experiment, 1000)
+    lines: list[str] = []
+    for cond in ("Obs2F", "Obs1NF", "Obs2NF", "Obs1F"):
+        if cond in paper and cond in esc:
+            cmp = compare_escape(paper[cond], esc[cond])
+            data[f"escape_{cond}"] = cmp
+            lines += escape_lines(cmp, cond)
+            if cond == "Obs2F":
+                fig_escape(cmp, out / "findings_escape_obs2f.png")
+    return lines
+
+
+def _profiles(path: str, out: Path, data: dict[str, Any]) -> list[str]:
+    """Return the Markdown of the profile study; its figures."""
+    from flock_cli.studies.findings_figures import fig_profiles
+    from flock_cli.studies.findings_report import profile_table
+    from flocking_core.ld.params import DEFAULT_GRIDS
+
+    rows = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+    labels = sorted({r["label"] for r in rows})
+    data["profile_labels"] = labels
+    pairs = [("P obs2 NF", "P obs2 F"), ("P obs2 NF", "P obs2 F x4"), ("P deep NF", "P deep F"),
+             ("P near NF", "P near F"), ("P dither NF", "P dither F"), ("N obs1 NF", "N obs2 NF"),
+             ("N obs1 F", "N obs2 F"), ("P obs2 NF", "P deep NF"), ("P obs2 NF", "P near NF")]
+    grids = {k: tuple(v) for k, v in DEFAULT_GRIDS.items()}
+    fig_profiles(rows, [x for x in labels if x.startswith("P")], grids["P"], out / "findings_profiles_P.png")
+    fig_profiles(rows, [x for x in labels if x.startswith("N")], grids["N"], out / "findings_profiles_N.png")
+    return profile_table(rows, pairs, grids)
+
+
+def cmd_findings(args: argparse.Namespace) -> int:
+    """Run ``flock study findings``."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    data: dict[str, Any] = {}
+    lines = ["## Findings (generated by flock study findings)", ""]
+    lines += _findings(args.db, args.experiment, args.runs, out, data)
+    if args.escape_db:
+        lines += ["## Trap-escape race against the paper's method", ""]
+        lines += _escape(args.db, args.experiment, args.escape_db, args.escape_experiment, out, data)
+    if args.profiles and Path(args.profiles).exists():
+        lines += ["## Cost profiles of the modelling variants", ""] + _profiles(args.profiles, out, data)
+    (out / "findings.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    (out / "findings.json").write_text(json.dumps(data, indent=1, default=float) + "\n", encoding="utf-8")
+    print(f"wrote {out / 'findings.md'}, {out / 'findings.json'} and figures")
+    return 0
