@@ -178,8 +178,10 @@ def _racing_section(data: ReportData) -> list[str]:
             for cond in sorted(summary, key=lambda c: cond_order.index(c) if c in cond_order else 99)]
     lines = ["## How the races ended", "",
              "A race ends early when one point is left: by Tukey elimination, or because the eta rule removed "
-             "every other point at once. The eta rule does that "
-             f"once the Tukey critical difference D falls below eta x |P_max| (eta = {eta}). For each race that hit "
+             "every other point at once. Eq. 9 is applied literally: with y = -C < 0, (1 - eta) x P_max = P_max + "
+             "eta x |P_max|, so a point goes once its gap to the best, P_max - mean_i, exceeds D - eta x |P_max|, "
+             f"and every other point goes at once, ending the race, as soon as D < eta x |P_max| (eta = {eta}). "
+             f"For each race that hit "
              f"the cap ({cap} iterations), D over its final active points is recomputed from the stored trials. "
              "D shrinks about as 1/sqrt(iterations), so the last column is the iterations the median capped race "
              f"would have needed before the eta rule could end it: {cap} x (median ratio / eta)^2.", ""]
