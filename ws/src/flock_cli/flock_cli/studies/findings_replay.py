@@ -16,7 +16,7 @@ import sys
 from typing import Sequence
 
 from flocking_core.optimize.experiment_file import load_experiment
-from flocking_core.optimize.store import _TRIAL_COLS, ResultStore
+from flocking_core.optimize.store import ResultStore
 
 __all__ = ["seed_store"]
 
@@ -26,9 +26,9 @@ def seed_store(src_db: str, src_name: str, experiment: str, dst_db: str, conditi
     exp = load_experiment(experiment)
     with ResultStore(dst_db) as store:
         store.register_experiment(exp.name, exp.config_hash(), exp.yaml_text, exp.resolved())
-    cols = ", ".join(_TRIAL_COLS[1:])
     conn = sqlite3.connect(dst_db, uri=True)
     try:
+        cols = ", ".join(row[1] for row in conn.execute("PRAGMA table_info(trials)") if row[1] != "experiment")
         conn.execute("ATTACH DATABASE ? AS src", (f"file:{src_db}?mode=ro",))
         marks = ",".join("?" * len(conditions))
         cur = conn.execute(
