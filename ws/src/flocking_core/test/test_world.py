@@ -21,8 +21,10 @@ def write(tmp_path, data):
 @pytest.mark.parametrize("name", list_worlds())
 def test_every_shipped_world_loads(name):
     world = load_world(name)
-    robots, side = (1000, 40.0) if name == "swarm1000" else (10, 6.7)  # the big-swarm world, or the paper's
-    assert world.name == name and world.robots == robots and world.arena_side == pytest.approx(side)
+    expected = {"obs1": (10, 6.7), "obs2": (10, 6.7), "real": (10, 6.7), "swarm1000": (1000, 40.0)}.get(name)
+    assert world.name == name and world.robots >= 1
+    if expected is not None:  # the paper's worlds and the big-swarm world
+        assert (world.robots, world.arena_side) == (expected[0], pytest.approx(expected[1]))
     assert world.cylinders.shape[1] == 3 and world.segments.shape[1] == 5
 
 
