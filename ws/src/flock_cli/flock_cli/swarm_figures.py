@@ -44,8 +44,8 @@ def trial_picture(world_name: str, seed: int, theta: float, path: str) -> dict[s
     ax.scatter(poses[-1, failed, 0], poses[-1, failed, 1], s=12, marker="x", color="red", label="failed robot")
     ax.legend(loc="upper left", fontsize=8, markerscale=4)
     entered = int((~np.isnan(result.entered_at)).sum())
-    ax.set_title(f"{engine.world.name}: {engine.world.robots} robots, seed {seed}, theta {theta}: T = {result.T:.0f} s, "
-                 f"{entered} in B, {result.failures} failed, C = {result.C:.2f}", fontsize=9)
+    ax.set_title(f"{engine.world.name}: {engine.world.robots} robots, seed {seed}, theta {theta}: "
+                 f"T = {result.T:.0f} s, {entered} in B, {result.failures} failed, C = {result.C:.2f}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
