@@ -98,21 +98,42 @@ def bench_optimize(experiment: str = "paper", condition: str | None = None, work
     }
 
 
+def warm_up(client: Any, world: str, seed: int, attempts: int = 3) -> None:
+    """Run a 5 s warm-up trial, again when its goal goes unanswered.
+
+    With a few dozen participants the graph can look ready (every endpoint matched from the client's side) while
+    the action's reply path is still being discovered: Fast DDS then drops the goal's response ("failed to send
+    response (timeout)"), which the client sees as a timeout, or the next goal is refused while the first runs.
+    """
+    from trial_manager.client import TrialRejected
+
+    for attempt in range(attempts):
+        try:
+            client.run_trial(world=world, theta=0.0, seed=seed, timeout=5.0)
+            return
+        except (TimeoutError, TrialRejected):
+            if attempt == attempts - 1:
+                raise
+            time.sleep(5.0)
+
+
 def bench_ros(args: argparse.Namespace) -> dict[str, Any]:
     """One trial through a fresh graph in lockstep: simulated seconds per wall second, command latency."""
     from flock_cli.graph import Graph
     from trial_manager.client import TrialClient
 
+    if not args.world:
+        args.world = "obs1" if args.robots <= 10 else "open100"
     check_world(args.world)
     args.mode = "lockstep"
     started = time.monotonic()
     graph = Graph(graph_config(args, args.world)).start()
     try:
-        with TrialClient(timeout=60.0) as client:
+        with TrialClient(timeout=30.0) as client:
             client.wait_ready(timeout=600.0)
             ready_s = time.monotonic() - started  # every process started and every endpoint matched
             participants = len(graph.processes) + 1  # one DDS participant per process, this client's included
-            client.run_trial(world=args.world, theta=0.0, seed=args.seed + 1000, timeout=5.0)  # warm-up
+            warm_up(client, args.world, args.seed + 1000)
             client.sim_stats()
             outcome = client.run_trial(world=args.world, theta=args.theta, seed=args.seed, timeout=args.timeout)
             stats = client.sim_stats() or {}
@@ -171,7 +192,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     optimize.add_argument("--experiment", default="paper")
     ros = _target(targets, "ros", bench_ros,
                   "realtime factor and command latency of a trial through the ROS graph (lockstep)")
-    ros.add_argument("--world", default="obs1")
+    ros.add_argument("--world", default="", help="world (default: obs1 up to 10 robots, open100 up to 100)")
     add_graph_options(ros)
     ros.add_argument("--theta", type=float, default=0.0, help="failure probability of the timed trial")
     ros.add_argument("--seed", type=int, default=1)

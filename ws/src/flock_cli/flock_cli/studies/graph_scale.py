@@ -43,7 +43,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     for processes in args.processes:
         if (args.robots, processes) in done:
             continue
-        row = measure(args.robots, args.world, processes, args.sim_s, args.seed)
+        try:
+            row = measure(args.robots, args.world, processes, args.sim_s, args.seed)
+        except (TimeoutError, RuntimeError, OSError) as error:  # the graph never answered: that is a finding too
+            row = {"robots": args.robots, "ld_processes": processes, "participants": processes + 3,
+                   "error": f"{type(error).__name__}: {error}"}
         with out.open("a", encoding="utf-8") as rows:
             rows.write(json.dumps(row) + "\n")
         print(json.dumps(row), flush=True)
