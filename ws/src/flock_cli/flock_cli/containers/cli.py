@@ -214,7 +214,6 @@ def trial_from_host(path: Path, forwarded: list[str], plot: str | None) -> int:
     """Run flock run-trial in this process as a super client of the swarm's discovery server."""
     import yaml
 
-    from flock_cli.cli import main as flock_main
     from flock_cli.discovery import client_env
 
     if plot:
@@ -225,5 +224,6 @@ def trial_from_host(path: Path, forwarded: list[str], plot: str | None) -> int:
     server = services.get("manager", {}).get("environment", {}).get("FLOCK_DISCOVERY_SERVER", "")
     if not server:
         raise ValueError(f"{path} has no manager service (the workstation runs on another host)")
-    os.environ.update(client_env(server=server, super_client=True), FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
-    return flock_main(["run-trial", *forwarded, "--find-timeout", "10"])
+    env = dict(os.environ, **client_env(server=server, super_client=True), FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+    command = [sys.executable, "-m", "flock_cli", "run-trial", *forwarded, "--find-timeout", "10"]
+    return os.spawnvpe(os.P_WAIT, command[0], command, env)

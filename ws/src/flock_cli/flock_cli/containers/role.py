@@ -106,11 +106,9 @@ def run_command(argv: Sequence[str]) -> int:
         os.environ.update(client_env(server=server, super_client=True))
     if not os.path.exists(ROLE_FILE):
         write_marker(ROLE_FILE, "command")
-    if shutil.which(argv[0]):
-        os.execvp(argv[0], list(argv))
-    from flock_cli.cli import main as flock_main
-
-    return flock_main(list(argv))
+    command = list(argv) if shutil.which(argv[0]) else [sys.executable, "-m", "flock_cli", *argv]
+    os.execvp(command[0], command)
+    return 0  # not reached
 
 
 def main(argv: Sequence[str] | None = None) -> int:
