@@ -106,6 +106,10 @@ def test_the_paper_method_stays_on_the_plateau_and_the_escape_leaves_it():
     assert esc.trials_used == sum(r["trials"] for r in esc.races) + spent
     assert esc.cycle_records[-1]["cum_race_trials"] == esc.trials_used
     assert esc.summary()["escapes"] == esc.escapes
+    # after an escape the keys are tagged: a store holding the paper method's trials never replays them
+    n = len(esc.escapes)
+    assert esc._request(3, "V", 0, 1, esc.params).key.phase == f"V+e{n}"
+    assert esc._request(3, "eval", -1, 0, esc.params).key.point == -1 - n
 
 
 def test_an_untrapped_run_is_identical_to_the_paper_method():

@@ -11,7 +11,8 @@ count in the run's ``trials_used`` and in its cycle's race trials; the run keeps
 
 Until its first escape an ``EscapingRun`` asks exactly the trials (same keys, same seeds) of the
 paper's method, so runs that are never trapped are identical to it, and trapped runs are paired
-with the paper's method on the same seeds up to the trap.
+with the paper's method on the same seeds up to the trap. After an escape its keys are tagged
+(``_request``), so they never name one of the paper method's trials.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from typing import Any, Dict, Generator, List, Mapping, Sequence
 import numpy as np
 
 from .experiment import Condition, Experiment
-from .keys import ResultRow, TrialKey, derive_seed
+from .keys import ResultRow, TrialKey, TrialRequest, derive_seed
 from .optimizer import Block, RacingRun
 
 __all__ = ["EscapingRun", "racing_run", "cycle_trapped", "fresh_indices", "TRAP_COMPLETION"]
@@ -55,6 +56,21 @@ class EscapingRun(RacingRun):
     def __init__(self, exp: Experiment, condition: Condition, run: int, lookahead: int = 1) -> None:
         super().__init__(exp, condition, run, lookahead)
         self.escapes: List[dict] = []
+
+    def _request(self, cycle: int, phase: str, point: int, iteration: int, params: Any,
+                 value: float = float("nan")) -> TrialRequest:
+        """Return the paper method's request, its key tagged after an escape (``V+e1``; eval point -2).
+
+        After an escape the run simulates other parameter sets than the paper's method under the same
+        (cycle, phase, point, iteration): the tag keeps their keys (and seeds) apart, so a store that
+        also holds the paper method's trials never replays one of those for them.
+        """
+        n = len(self.escapes)
+        if n and phase == "eval":
+            point = -1 - n
+        elif n:
+            phase = f"{phase}+e{n}"
+        return super()._request(cycle, phase, point, iteration, params, value)
 
     def _after_cycle(self, cycle: int) -> Generator[Block, Dict[TrialKey, ResultRow], int]:
         """Escape a trapped cycle; return the escape's trials (0 when the cycle was not trapped)."""
