@@ -46,13 +46,16 @@ def mean_choice(run: dict[str, Any], param: str, grid: Sequence[float], first: i
     return float(np.mean([grid[c["indices"][param]] for c in run["cycles"] if c["cycle"] >= first]))
 
 
-def _pair(a: np.ndarray, b: np.ndarray) -> dict[str, Any]:
-    """Compare two samples: difference and 95 % CI, ANOVA p, Cohen's f, power now and at 30 runs."""
+def _pair(a: np.ndarray, b: np.ndarray, n30: int = 30) -> dict[str, Any]:
+    """Compare two samples: difference and 95 % CI, ANOVA p, Cohen's f, power now and at 30 runs.
+
+    ``n30``: the sample size 30 runs per condition give (60 where two conditions are pooled).
+    """
     diff, lo, hi = welch_ci(a, b)
     f = cohens_f([a, b])
     n = min(a.size, b.size)
     return {"diff": diff, "ci": (lo, hi), "p": oneway_p([a, b]), "f": f,
-            "power_n": anova_power(min(f, 10.0), 2, n), "power_30": anova_power(min(f, 10.0), 2, 30),
+            "power_n": anova_power(min(f, 10.0), 2, n), "power_30": anova_power(min(f, 10.0), 2, n30),
             "mdd_80": 2.0 * min_detectable_f(2, n) * math.sqrt(0.5 * (a.var(ddof=1) + b.var(ddof=1)))}
 
 
@@ -122,7 +125,7 @@ def judge_findings(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str
                                 "held": bool(differ_params)},
         "obs1_f_vs_nf_same": {"per_param": within1,
                               "held": not any(v["differ"] for d in within1.values() for v in d.values())},
-        "obs2_smaller_n": {**_pair(n_obs2, n_obs1), "mean_obs1": float(n_obs1.mean()),
+        "obs2_smaller_n": {**_pair(n_obs2, n_obs1, 60), "mean_obs1": float(n_obs1.mean()),
                            "mean_obs2": float(n_obs2.mean()), "held": bool(n_obs2.mean() < n_obs1.mean()
                                                                             and oneway_p([n_obs1, n_obs2]) < ANOVA_P)},
         "obs2_failures_raise_p": {"curves": p_pair, "mean_p": _pair(choice["P"]["Obs2F"], choice["P"]["Obs2NF"]),

@@ -26,7 +26,8 @@ def verdict_lines(res: dict[str, Any]) -> list[str]:
     """Return the table of findings: statement, test, figures (difference, 95 % CI, p, power), verdict."""
     n = min(res["runs_per_condition"].values())
     o, rows = res["order"], []
-    figs = "; ".join(f"{k}: {_ci(v)}, p={v['p']:.2g}, power {fmt(v['power_n'], 2)}" for k, v in o["pairs"].items())
+    figs = "; ".join(f"{k}: {_ci(v)}, p={v['p']:.2g}, power {fmt(v['power_n'], 2)} (30 runs: "
+                     f"{fmt(v['power_30'], 2)})" for k, v in o["pairs"].items())
     rows.append(["Obs1NF > Obs1F > Obs2NF > Obs2F after optimisation", "settled performance -C (cycles 4-10), "
                  "one-way ANOVA per adjacent pair", figs, _yes(o["held"]) + ("" if o["all_significant"]
                                                                             else " (order; not every gap p < .01)")])
@@ -39,7 +40,8 @@ def verdict_lines(res: dict[str, Any]) -> list[str]:
                            f"{fmt(v['median_cost'], 3)})" for k, v in t.items()), _yes(res["not_trapped"]["held"])])
     s = res["obs2_smaller_n"]
     rows.append(["Obs2 prefers smaller N", "mean chosen N per run (cycles 4-10), Obs2 runs vs Obs1 runs, ANOVA",
-                 f"Obs2 - Obs1: {_ci(s)}, p={s['p']:.2g}, power {fmt(s['power_n'], 2)}, 80 %-power difference "
+                 f"Obs2 - Obs1: {_ci(s)}, p={s['p']:.2g}, power {fmt(s['power_n'], 2)} (30 runs: "
+                 f"{fmt(s['power_30'], 2)}), 80 %-power difference "
                  f"{fmt(s['mdd_80'], 2)}", _yes(s["held"])])
     a = res["obs1_vs_obs2_curves"]
     counts = "; ".join(f"{p}: " + "/".join(str(len(v["significant"])) for v in d.values())
