@@ -45,7 +45,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             continue
         try:
             row = measure(args.robots, args.world, processes, args.sim_s, args.seed)
-        except (TimeoutError, RuntimeError, OSError) as error:  # the graph never answered: that is a finding too
+        except Exception as error:  # noqa: BLE001 (the graph never answered or refused the trial: a finding too)
             row = {"robots": args.robots, "ld_processes": processes, "participants": processes + 3,
                    "error": f"{type(error).__name__}: {error}"}
         with out.open("a", encoding="utf-8") as rows:
