@@ -34,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--escape-db", help="results store of the trap-escape experiment (same seeds)")
     p.add_argument("--escape-experiment", default="escape30")
     p.add_argument("--profiles", help="JSON-lines rows of findings_profiles")
+    p.add_argument("--races", help="JSON rows of findings_races (the eta-rule readings at the race level)")
     p.add_argument("--out", default="docs/findings", help="output folder")
     p.set_defaults(func=cmd_findings)
 
@@ -110,6 +111,12 @@ def cmd_findings(args: argparse.Namespace) -> int:
         lines += _escape(args.db, args.experiment, args.escape_db, args.escape_experiment, out, data)
     if args.profiles and Path(args.profiles).exists():
         lines += ["## Cost profiles of the modelling variants", ""] + _profiles(args.profiles, out, data)
+    if args.races and Path(args.races).exists():
+        from flock_cli.studies.findings_report import race_table
+
+        rows = json.loads(Path(args.races).read_text())
+        data["races"] = rows
+        lines += ["## The eta-rule readings at the race level (P at the Obs2NF final sets)", ""] + race_table(rows)
     (out / "findings.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     (out / "findings.json").write_text(json.dumps(data, indent=1, default=float) + "\n", encoding="utf-8")
     print(f"wrote {out / 'findings.md'}, {out / 'findings.json'} and figures")

@@ -10,7 +10,7 @@ from flocking_core.optimize.analysis import fmt, table
 from .findings_profiles import VARIANTS, WEIGHTS, optimum
 from .findings_stats import mean_ci
 
-__all__ = ["verdict_lines", "curve_lines", "profile_table"]
+__all__ = ["verdict_lines", "curve_lines", "profile_table", "race_table"]
 
 
 def _yes(b: bool) -> str:
@@ -107,3 +107,19 @@ def profile_table(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str
     return table(["profiles", "cost weights", "mean best value (first)", "mean best value (second)",
                   "shift [95 % CI] over sets", "best of the mean curve (first)", "(second)",
                   "completed (first)", "(second)"], out)
+
+
+def race_table(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Return per eta rule the races' chosen values without and with failures, the shift, trials and cap hits."""
+    out = []
+    for rule in sorted({r["rule"] for r in rows}, key=["literal", "tukey", "intent"].index):
+        by = {th: sorted((r for r in rows if r["rule"] == rule and r["theta"] == th), key=lambda r: r["set"])
+              for th in sorted({r["theta"] for r in rows})}
+        nf, f = by[min(by)], by[max(by)]
+        d, lo, hi = mean_ci(np.array([b["chosen"] - a["chosen"] for a, b in zip(nf, f)]))
+        out.append([rule, fmt(float(np.mean([r["chosen"] for r in nf])), 3),
+                    fmt(float(np.mean([r["chosen"] for r in f])), 3), f"{fmt(d, 2)} [{fmt(lo, 2)}, {fmt(hi, 2)}]",
+                    fmt(float(np.mean([r["trials"] for r in nf + f])), 4),
+                    f"{sum(r['cap_hit'] for r in nf + f)}/{len(nf + f)}"])
+    return table(["eta rule", "mean chosen value, NF", "F", "shift F - NF [95 % CI]", "trials per race",
+                  "races at the cap"], out)
