@@ -127,3 +127,16 @@ def test_fresh_sets_are_seeded_and_on_the_grids():
     a = fresh_indices(5, 0, 1, 1, grids)
     assert a == fresh_indices(5, 0, 1, 1, grids) != fresh_indices(5, 0, 1, 2, grids)
     assert all(0 <= i < len(grids[k]) for k, i in a.items())
+
+
+def test_the_escape_does_not_depend_on_the_lookahead():
+    exp = experiment(escape="restart", escape_trials=3)
+    cond = exp.conditions[0]
+
+    def clean(s):
+        return {k: v for k, v in s.items() if k != "trials_evaluated"} | {
+            "races": [{k: v for k, v in r.items() if k != "told"} for r in s["races"]]}
+
+    one = drive(EscapingRun(exp, cond, 0, lookahead=1), TRAP).summary()
+    three = drive(EscapingRun(exp, cond, 0, lookahead=3), TRAP).summary()
+    assert one["escapes"] and clean(one) == clean(three)

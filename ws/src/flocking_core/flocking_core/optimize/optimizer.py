@@ -233,7 +233,7 @@ class RacingRun(OptimisationRun):
                 grid = self.grids[name]
                 race = Race(grid, self.exp.eta, self.exp.gamma, self.exp.epsilon, self.exp.max_iterations,
                             self.lookahead, self.exp.quantile, self.exp.eta_rule)
-                used_before, told, completed = self.trials_used, 0, 0
+                used_before, done_flags = self.trials_used, {}
                 while not race.done:
                     block: Block = {}
                     where: Dict[TrialKey, Tuple[int, int]] = {}
@@ -242,7 +242,7 @@ class RacingRun(OptimisationRun):
                         block[req.key] = req
                         where[req.key] = (i, j)
                     results = yield block
-                    told, completed = told + len(block), completed + sum(1 for k in block if results[k][4])
+                    done_flags.update({where[k]: bool(results[k][4]) for k in block})
                     race.tell({where[k]: -results[k][3] for k in block})
                     self.trials_used = used_before + race.trials
                 out = race.outcome
@@ -250,8 +250,9 @@ class RacingRun(OptimisationRun):
                 cycle_trials += out.trials
                 self.indices[name] = out.chosen_index
                 self.params = self.params.replace(**{name: grid[out.chosen_index]})
-                self.races.append({"cycle": cycle, "param": name, **out.as_dict(),
-                                   "completed": completed / max(1, told)})
+                consumed = [done_flags[(i, j + 1)] for i, ys in race.samples.items() for j in range(len(ys))]
+                self.races.append({"cycle": cycle, "param": name, **out.as_dict(),  # completed: of consumed trials
+                                   "completed": sum(consumed) / max(1, len(consumed))})
             cycle_trials += yield from self._after_cycle(cycle)
             self.cycle = cycle
             self.current_race = None
