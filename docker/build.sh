@@ -37,7 +37,7 @@ BUILD_BASE="${BUILD_BASE:-$BASE}"
 WHEELS="$ROOT/docker/wheels"
 REQS="$(sh "$ROOT/docker/image-requirements.sh" "$ROOT/requirements.txt" "$ROOT/docker/image-exclude.txt")"
 KEY="$(printf '%s' "$REQS" | sha256sum | cut -d' ' -f1)"
-if [ "$(cat "$WHEELS/.stamp" 2>/dev/null)" != "$KEY" ]; then
+if [ "$(cat "$WHEELS/.stamp" 2>/dev/null)" != "$KEY" ] || ! ls "$WHEELS"/*.whl >/dev/null 2>&1; then
     [ -x "$ROOT/.venv/bin/python" ] || bash "$ROOT/scripts/setup.sh" --quiet
     log "pip wheel of the image's requirements into docker/wheels/ (about half a minute)"
     rm -f "$WHEELS"/*.whl "$WHEELS/.stamp"
