@@ -106,6 +106,12 @@ def _curve_pairs(curves: dict, grids: Mapping[str, Sequence[float]],
             for p in PARAMS}
 
 
+def _each_pair_differs(across: dict[str, dict[str, Any]]) -> bool:
+    """Tell whether every pair has some parameter (not necessarily the same) with > 1 significant point."""
+    pairs = next(iter(across.values())).keys()
+    return all(any(across[p][pair]["differ"] for p in across) for pair in pairs)
+
+
 def judge_findings(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str, Any]:
     """Test every finding of Section IV-A on ``runs``; returns JSON-ready results with verdicts."""
     curves = _curves(runs, grids)
@@ -122,7 +128,8 @@ def judge_findings(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str
         "convergence": _convergence(runs),
         "not_trapped": _trapped(runs),
         "obs1_vs_obs2_curves": {"per_param": across, "differ_in_both_pairs": differ_params,
-                                "held": bool(differ_params)},
+                                "held": bool(differ_params),  # strict: one parameter differs in both pairs
+                                "held_per_pair": _each_pair_differs(across)},
         "obs1_f_vs_nf_same": {"per_param": within1,
                               "held": not any(v["differ"] for d in within1.values() for v in d.values())},
         "obs2_smaller_n": {**_pair(n_obs2, n_obs1, 60), "mean_obs1": float(n_obs1.mean()),

@@ -47,7 +47,9 @@ def verdict_lines(res: dict[str, Any]) -> list[str]:
     counts = "; ".join(f"{p}: " + "/".join(str(len(v["significant"])) for v in d.values())
                        for p, d in a["per_param"].items())
     rows.append(["frequency curves of Obs1 differ from Obs2", "pointwise ANOVA p < .01, > 1 point, Obs1NF-Obs2NF "
-                 "and Obs1F-Obs2F", f"significant points (NF/F pair): {counts}", _yes(a["held"])])
+                 "and Obs1F-Obs2F", f"significant points (NF/F pair): {counts}",
+                 f"strict (one parameter, both pairs): {_yes(a['held'])}; each pair some parameter: "
+                 f"{_yes(a['held_per_pair'])}"])
     w = res["obs1_f_vs_nf_same"]["per_param"]
     rows.append(["Obs1 curves do not differ between F and NF", "pointwise ANOVA, Obs1NF-Obs1F",
                  "; ".join(f"{p}: {len(next(iter(d.values()))['significant'])}" for p, d in w.items()),
@@ -57,7 +59,8 @@ def verdict_lines(res: dict[str, Any]) -> list[str]:
     rows.append(["Obs2: failures make a high P optimal", "pointwise ANOVA of the P curves Obs2NF-Obs2F; mean chosen P",
                  f"significant points {len(cv['significant'])}/7 (criterion power {fmt(cv['power_n'], 2)}, at 30 runs "
                  f"{fmt(cv['power_30'], 2)}); mean P F - NF {_ci(mp)}, p={mp['p']:.2g}", _yes(f["held"])])
-    return [f"Runs per condition: {n}.", ""] + table(["finding (Section IV-A)", "test", "figures", "verdict"], rows)
+    head = ["finding (Section IV-A)", "test", "figures", "verdict"]
+    return [f"Fewest runs in a condition: {n}.", ""] + table(head, rows)
 
 
 def curve_lines(res: dict[str, Any]) -> list[str]:
