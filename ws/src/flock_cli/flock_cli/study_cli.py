@@ -35,6 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--escape-experiment", default="escape30")
     p.add_argument("--profiles", help="JSON-lines rows of findings_profiles")
     p.add_argument("--races", help="JSON rows of findings_races (the eta-rule readings at the race level)")
+    p.add_argument("--variant", nargs=2, metavar=("DB", "EXPERIMENT"),
+                   help="a variant experiment's store (e.g. eta_rule: intent) whose Obs2 findings are tested too")
     p.add_argument("--out", default="docs/findings", help="output folder")
     p.set_defaults(func=cmd_findings)
 
@@ -99,6 +101,27 @@ def _profiles(path: str, out: Path, data: dict[str, Any]) -> list[str]:
     return profile_table(rows, pairs, grids)
 
 
+def _variant(db: str, experiment: str, data: dict[str, Any]) -> list[str]:
+    """Return the Markdown of the Obs2 findings in a variant experiment."""
+    from flock_cli.studies.findings import judge_obs2, load_runs
+    from flocking_core.ld.params import DEFAULT_GRIDS
+    from flocking_core.optimize.analysis import fmt
+
+    res = judge_obs2(load_runs(db, experiment, 1000), {k: tuple(v) for k, v in DEFAULT_GRIDS.items()})
+    data[f"variant_{experiment}"] = res
+    o, pc, mp = res["order"], res["p_curves"], res["mean_p"]
+    return [f"## Variant experiment {experiment} (Obs2 only)", "",
+            f"Runs: {res['runs']}; optimisation trials per run: " + ", ".join(f"{c} {fmt(v, 5)}" for c, v in
+                                                                         res["trials"].items()) +
+            f"; races at the cap: {res['cap_hits']}.",
+            f"Obs2NF - Obs2F settled performance: {fmt(o['diff'], 3)} [{fmt(o['ci'][0], 3)}, {fmt(o['ci'][1], 3)}], "
+            f"p={o['p']:.2g}. Trapped runs: " + ", ".join(f"{c}: {v['trapped_runs'] or 'none'}" for c, v in
+                                                          res["trapped"]["per_condition"].items()) + ".",
+            f"P curves Obs2NF vs Obs2F: significant points {pc['significant']}; mean chosen P F - NF "
+            f"{fmt(mp['diff'], 3)} [{fmt(mp['ci'][0], 3)}, {fmt(mp['ci'][1], 3)}], p={mp['p']:.2g}; "
+            f"failures raise P: {'held' if res['failures_raise_p'] else 'not held'}.", ""]
+
+
 def cmd_findings(args: argparse.Namespace) -> int:
     """Run ``flock study findings``."""
     out = Path(args.out)
@@ -117,6 +140,8 @@ def cmd_findings(args: argparse.Namespace) -> int:
         rows = json.loads(Path(args.races).read_text())
         data["races"] = rows
         lines += ["## The eta-rule readings at the race level (P at the Obs2NF final sets)", ""] + race_table(rows)
+    if args.variant:
+        lines += _variant(args.variant[0], args.variant[1], data)
     (out / "findings.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     (out / "findings.json").write_text(json.dumps(data, indent=1, default=float) + "\n", encoding="utf-8")
     print(f"wrote {out / 'findings.md'}, {out / 'findings.json'} and figures")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from flock_cli.studies.findings import ORDER, judge_findings
+from flock_cli.studies.findings import ORDER, judge_findings, judge_obs2
 from flock_cli.studies.findings_escape import compare_escape
 from flock_cli.studies.findings_stats import (
     anova_power,
@@ -67,7 +67,7 @@ def fake_run(cond: str, run: int, cost: float, n_index: int, rng: np.random.Gene
         idx["N"] = n_index
         mean_c = cost * (2.0 if c == 0 else 1.0) + 0.01 * rng.standard_normal()
         cycles.append({"cycle": c, "indices": idx, "eval": {"mean_C": mean_c, "completed": 1.0}})
-    return {"condition": cond, "run": run, "cycles": cycles, "trials_used": 1000, "done": True}
+    return {"condition": cond, "run": run, "cycles": cycles, "trials_used": 1000, "cap_hits": 0, "done": True}
 
 
 def fake_runs(trap: bool = False) -> dict[str, list[dict[str, Any]]]:
@@ -91,6 +91,9 @@ def test_verdicts_on_synthetic_runs():
     trapped = judge_findings(fake_runs(trap=True), GRIDS)
     assert not trapped["not_trapped"]["held"]
     assert trapped["not_trapped"]["per_condition"]["Obs2F"]["trapped_runs"] == [0]
+    obs2 = judge_obs2(fake_runs(trap=True), GRIDS)
+    assert obs2["trapped"]["per_condition"]["Obs2F"]["trapped_runs"] == [0] and obs2["order"]["diff"] > 0
+    assert not obs2["failures_raise_p"]
 
 
 def test_escape_comparison_is_paired_by_run():

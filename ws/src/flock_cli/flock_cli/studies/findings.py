@@ -18,7 +18,7 @@ from flocking_core.optimize.store import ResultStore
 
 from .findings_stats import anova_power, cohens_f, curve_pair_test, min_detectable_f, welch_ci
 
-__all__ = ["load_runs", "settled_performance", "mean_choice", "judge_findings", "ORDER", "PARAMS"]
+__all__ = ["load_runs", "settled_performance", "mean_choice", "judge_findings", "judge_obs2", "ORDER", "PARAMS"]
 
 ORDER = ("Obs1NF", "Obs1F", "Obs2NF", "Obs2F")  # the paper's ordering, best first
 PARAMS = ("V", "N", "C", "M", "K0", "K1", "K2", "P")
@@ -83,10 +83,10 @@ def _convergence(runs: Runs) -> dict[str, Any]:
     return {"first_settled_cycle": first, "held": all(v <= 4 for v in first.values())}
 
 
-def _trapped(runs: Runs) -> dict[str, Any]:
-    """No run is left far behind (paper: small std, 'not susceptible to being trapped')."""
+def _trapped(runs: Runs, conditions: Sequence[str] = ORDER) -> dict[str, Any]:
+    """Find the runs left far behind (paper: small std, 'not susceptible to being trapped')."""
     out: dict[str, Any] = {}
-    for c in ORDER:
+    for c in conditions:
         cost = np.array([-settled_performance(r) for r in runs[c]])
         med = float(np.median(cost))
         out[c] = {"trapped_runs": [int(r["run"]) for r, x in zip(runs[c], cost) if x > 2.0 * med],
@@ -139,3 +139,19 @@ def judge_findings(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str
                                   "held": bool(p_pair["differ"] and choice["P"]["Obs2F"].mean()
                                                > choice["P"]["Obs2NF"].mean())},
     }
+
+
+def judge_obs2(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str, Any]:
+    """Test the Obs2 findings (order, trap, failures raise P) on a variant's Obs2NF and Obs2F runs."""
+    nf, f = runs["Obs2NF"], runs["Obs2F"]
+    perf = {c: np.array([settled_performance(r) for r in runs[c]]) for c in ("Obs2NF", "Obs2F")}
+    p_curves = curve_pair_test(frequency_curves(nf, "P", len(grids["P"])), frequency_curves(f, "P", len(grids["P"])),
+                               list(grids["P"]))
+    mean_p = _pair(np.array([mean_choice(r, "P", grids["P"]) for r in f]),
+                   np.array([mean_choice(r, "P", grids["P"]) for r in nf]))
+    return {"runs": {c: len(runs[c]) for c in ("Obs2NF", "Obs2F")}, "order": _pair(perf["Obs2NF"], perf["Obs2F"]),
+            "trapped": _trapped({"Obs2NF": nf, "Obs2F": f}, ("Obs2NF", "Obs2F")),
+            "trials": {c: float(np.mean([r["trials_used"] for r in runs[c]])) for c in ("Obs2NF", "Obs2F")},
+            "cap_hits": {c: int(sum(r["cap_hits"] for r in runs[c])) for c in ("Obs2NF", "Obs2F")},
+            "p_curves": p_curves, "mean_p": mean_p,
+            "failures_raise_p": bool(p_curves["differ"] and mean_p["diff"] > 0)}
