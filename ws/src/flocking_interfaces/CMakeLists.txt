@@ -20,6 +20,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CycleGo.msg"
   "msg/Odometry2D.msg"
   "msg/RobotStatus.msg"
+  "msg/TrialState.msg"
   "srv/Reposition.srv"
   "srv/InjectFailure.srv"
   "srv/SetFailureRate.srv"

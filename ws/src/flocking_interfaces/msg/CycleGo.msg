@@ -10,3 +10,5 @@ uint32 cycle
 uint32[] failed
 # True when the trial is over: the simulator stops stepping and waits for the next Reposition.
 bool stop
+# Trial of this go (the trial manager's id from /trial/current; 0 = outside any trial).
+uint32 trial

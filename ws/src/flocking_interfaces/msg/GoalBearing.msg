@@ -8,3 +8,6 @@ float64 bearing
 bool has_vector
 float64 x
 float64 y
+# Trial this reading belongs to (the trial manager's id from /trial/current; 0 = outside any trial).
+# An LD node refuses (and counts) readings of any trial but the current one.
+uint32 trial

@@ -10,3 +10,6 @@ float64[] angle
 float64 min_range
 # Longest distance the sensors can report (m).
 float64 max_range
+# Trial this reading belongs to (the trial manager's id from /trial/current; 0 = outside any trial).
+# An LD node refuses (and counts) readings of any trial but the current one.
+uint32 trial

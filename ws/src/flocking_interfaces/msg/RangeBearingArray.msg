@@ -8,8 +8,7 @@ std_msgs/Header header
 float64[] range
 # Bearing of each neighbour (rad), robot frame (x forward, y left), CCW positive, in (-pi, pi].
 float64[] bearing
-# Sensory cycle index since the start of the current trial (count; 0 = the trial's first cycle:
-# an LD node resets its controller state, and clears a failure, when it sees cycle 0).
+# Sensory cycle index since the start of the current trial (count; 0 = the trial's first cycle).
 uint32 cycle
 # The same bearings as unit vectors (x forward, y left), in the same order; empty when the source
 # measures angles only. When present an LD node uses them as they are: converting to angles and
@@ -17,3 +16,6 @@ uint32 cycle
 # to stay bit-identical to the batch engine.
 float64[] bearing_x
 float64[] bearing_y
+# Trial this reading belongs to (the trial manager's id from /trial/current; 0 = outside any trial).
+# An LD node refuses (and counts) readings of any trial but the current one.
+uint32 trial

@@ -3,7 +3,8 @@ std_msgs/Header header
 
 uint32 robot_id
 # running: acting on fresh sensing; stale: sensing older than max_sensing_age, base stopped;
-# failed: told to fail, base stopped until the next trial; stopped: shutting down, base stopped.
+# failed: told to fail, base stopped until the next trial; held: the node (re)started while a trial
+# ran, base stopped until the next trial; stopped: shutting down, base stopped.
 string state
 # Age (s, steady clock) of the freshest sensing cycle when this was published; -1 if none yet.
 float64 sensing_age
@@ -17,3 +18,8 @@ uint32 commands_sent
 uint32 commands_clamped
 uint32 inputs_refused
 uint32 stale_stops
+# The trial the node is in (the latest on /trial/current; 0 = none announced yet).
+uint32 trial
+# Readings refused because they belonged to another trial, or were stamped more than max_stamp_skew
+# from this node's clock (since the node started).
+uint32 inputs_foreign

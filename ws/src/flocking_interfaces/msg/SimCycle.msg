@@ -19,3 +19,5 @@ float64[] right
 # commands ignored because a speed was NaN or infinite (flocking_core.ld.actuation.limit_wheels).
 uint32[] clamped_commands
 uint32[] rejected_commands
+# Trial of this tick (the trial of the last go) (the trial manager's id from /trial/current; 0 = outside any trial).
+uint32 trial

@@ -41,6 +41,7 @@ RECORDER = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)  # taps
 CLIENT = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # a script's subscriptions
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK_DEPTH = 10  # /clock publisher depth (reliable, as rclpy's time source subscribes)
+STATUS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # an LD node's RobotStatus
 
 # ---------------------------------------------------------------------------- the two sensing sources' contract
 # The poses the trial manager scores from (geometry_msgs/PoseArray, frame "world", robot k = pose k, a
@@ -49,6 +50,8 @@ CLOCK_DEPTH = 10  # /clock publisher depth (reliable, as rclpy's time source sub
 ROBOT_POSES = "/robot_poses"
 # The trial manager's per-cycle go (flocking_interfaces/CycleGo): failures decided, the cycle may sense.
 CYCLE_GO = "/sim/go"
+# Failures, trial manager (and the simulator's watchdog) -> LD nodes (flocking_interfaces/FailureEvent).
+FAILURE_EVENTS = "/trial/failures"
 SENSING_SOURCES = ("sim", "tracker")
 
 

@@ -67,8 +67,8 @@ class SensingPublisher:
 
     def publish(self, poses: np.ndarray, ir: np.ndarray, goal: tuple[float, float], stamp: int, cycle: int,
                 range_noise: float = 0.0, bearing_noise: float = 0.0, seed: int = 0,
-                only: Collection[int] | None = None) -> float:
-        """Publish one sensory cycle, stamped ``stamp`` (ns), for every robot or ``only`` these.
+                only: Collection[int] | None = None, trial: int = 0) -> float:
+        """Publish one sensory cycle of ``trial``, stamped ``stamp`` (ns), for every robot or ``only`` these.
 
         ``poses`` (n, 3) = (x m, y m, heading rad) in the world frame, ``ir`` (n, n_ir) readings in m
         from the rim, ``goal`` the goal centre (m, world frame); the noise (std: m, rad) is drawn
@@ -102,6 +102,7 @@ class SensingPublisher:
             odom.x = xs[i]
             odom.y = ys[i]
             odom.heading = headings[i]
+            rb.trial = goal_msg.trial = ir_msg.trial = odom.trial = trial
             self.odom_pubs[i].publish(odom)
             self.ir_pubs[i].publish(ir_msg)
             self.goal_pubs[i].publish(goal_msg)

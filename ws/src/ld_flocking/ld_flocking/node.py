@@ -16,22 +16,25 @@ calls the core controller (``flocking_core.ld.controller.RobotController``, i.e.
   and odometry not older (by stamp) than ``max_sensing_age`` before it; zero when one is older. It
   never acts on a range_bearing older than one it has received.
 
+Trials (``ld_flocking.trial``): only a new trial on ``/trial/current`` resets the controller and
+clears a failure; other trials' inputs and implausible stamps are refused; a late joiner is held.
+
 Safety (``ld_flocking.safety``): the base is stopped when sensing is older than ``max_sensing_age``
-wall seconds, at once when told it has failed (``/trial/failures`` naming its robot; until the next
-trial, i.e. a range_bearing with ``cycle == 0``), and on SIGINT/SIGTERM/SIGHUP (``ld_flocking.run``).
+wall seconds, at once when told it has failed (``/trial/failures`` naming its robot and the current
+trial; until the next trial), when held, and on SIGINT/SIGTERM/SIGHUP (``ld_flocking.run``).
 Its health goes out as RobotStatus on ``status``.
 
 The 8 LD parameters are ROS parameters (``V``, ``N``, ``C``, ``M``, ``K0``, ``K1``, ``K2``, ``P``) with
 descriptions and ranges from ``flocking_core.ld.params``; an out-of-range or non-finite value is refused
 with a reason and the old value is kept.
 
-``ld_node --robots 10`` hosts robots 0..9 as ten nodes in one process and one executor (Fast DDS
-copes badly with one process per robot); ``ld_node --robot 3`` runs a single robot, as on a real
-robot's computer.
+``ld_node --robots 10`` hosts robots 0..9 as ten nodes in one process and one executor;
+``ld_node --robot 3`` runs a single robot, as on a real robot's computer.
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from typing import Any
 
@@ -66,6 +69,7 @@ from .inputs import (
 from .parameters import declare_parameters
 from .run import parse_ids, run_robots
 from .safety import Safety
+from .trial import RobotTrial
 
 COMPANIONS = ("goal_bearing", "ir", "odom")  # the inputs that go with a range_bearing, stamps[1:]
 
@@ -100,16 +104,16 @@ class LDNode(Node):
         self.safety = Safety(self, robot_id, self.base, self.refusals, self.max_age,
                              float(self.get_parameter("status_period").value))
         self.failed = False
-        self.trial_start = -1  # stamp (ns) of the current trial's first cycle
         self.newest = -1  # stamp (ns) of the newest range_bearing this trial
         self.done_stamp = -1  # stamp (ns) of the last cycle answered
         self.command = (0.0, 0.0)  # the answer to that cycle (m/s)
         self.rb: tuple[np.ndarray, np.ndarray, np.ndarray, Time] | None = None  # the latest inputs, parsed
-        self.goal = (1.0, 0.0)
-        self.ir = ir
-        self.odom = (0.0, 0.0, 0.0)
+        self.inputs: list[Any] = [None, (1.0, 0.0), ir, (0.0, 0.0, 0.0)]  # the latest goal, IR and odometry, parsed
         self.stamps = [-1, -1, -1, -1]  # of rb, goal, ir, odom
         self.pending = -1  # companion_wait > 0: stamp (ns) of a range_bearing awaiting its companions
+        self.trial = RobotTrial(self, self._new_trial, int(self.get_parameter("late_join_cycles").value),
+                                float(self.get_parameter("max_stamp_skew").value))
+        self.safety.trial = self.trial
         self.wait_timer = None
         if self.wait > 0.0:
             self.wait_timer = self.create_timer(self.wait, self._on_wait, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -123,9 +127,9 @@ class LDNode(Node):
                   if self.report_qos else QUIET_SUB)
         self.create_subscription(RangeBearingArray, "range_bearing", self._on_range_bearing, qos,
                                  event_callbacks=events)
-        self.create_subscription(GoalBearing, "goal_bearing", self._on_goal, SENSOR, event_callbacks=QUIET_SUB)
-        self.create_subscription(IrReadings, "ir", self._on_ir, SENSOR, event_callbacks=QUIET_SUB)
-        self.create_subscription(Odometry2D, "odom", self._on_odom, SENSOR, event_callbacks=QUIET_SUB)
+        for index, (kind, topic) in enumerate(zip((GoalBearing, IrReadings, Odometry2D), COMPANIONS), start=1):
+            self.create_subscription(kind, topic, functools.partial(self._on_companion, index), SENSOR,
+                                     event_callbacks=QUIET_SUB)
         self.create_subscription(FailureEvent, "/trial/failures", self._on_failure, RELIABLE, event_callbacks=QUIET_SUB)
 
     def _on_set_parameters(self, params: list[Any]) -> SetParametersResult:
@@ -143,10 +147,25 @@ class LDNode(Node):
             self.params = LDParams.from_mapping(current).as_array()
         return SetParametersResult(successful=True)
 
+    def _new_trial(self) -> None:
+        """Start the new trial the trial manager announced: reset the controller, clear a failure or a hold."""
+        self.controller.reset()
+        self.failed = False
+        self.newest = self.done_stamp = self.pending = -1
+        self.stamps = [-1, -1, -1, -1]
+        self.safety.new_trial()
+
     def _on_failure(self, msg: FailureEvent) -> None:
-        if msg.robot_id == self.robot_id and stamp_ns(msg.header.stamp) >= self.trial_start:
+        if msg.robot_id == self.robot_id and msg.trial == self.trial.current:
             self.failed = True
             self.safety.fail(f"told to fail ({msg.cause or 'no cause given'}): base stopped until the next trial")
+
+    def _foreign(self, topic: str, trial: int, stamp: int | None = None) -> bool:
+        """Whether a reading on ``topic`` is not of the current trial or implausibly stamped (refused, counted)."""
+        reason = self.trial.refusal(trial, stamp)
+        if reason:
+            self.refusals.refuse(topic, reason)
+        return bool(reason)
 
     def _on_range_bearing(self, msg: RangeBearingArray) -> None:
         try:
@@ -155,14 +174,11 @@ class LDNode(Node):
             self.refusals.refuse("range_bearing", str(error))
             return
         stamp = stamp_ns(msg.header.stamp)
-        if msg.cycle == 0 and (stamp != self.trial_start or stamp != self.done_stamp):  # not a re-sent cycle 0
-            self.controller.reset()
-            self.failed = False
-            self.trial_start = stamp
-            self.newest = -1
-            self.safety.new_trial()
-        elif stamp < self.newest:
-            return  # older than a range_bearing already received: never acted on
+        if self._foreign("range_bearing", msg.trial, stamp) or stamp < self.newest:
+            return  # another trial's, implausibly stamped, or older than one already received: never acted on
+        if self.trial.sensed(msg.cycle):
+            self.safety.hold(f"joined trial {self.trial.current} at its sensing cycle {msg.cycle} (the node "
+                             "restarted mid-trial?): held at zero until the next trial")
         if stamp > self.newest:
             self.newest = stamp
             self.safety.count_cycle(msg.cycle)
@@ -181,29 +197,18 @@ class LDNode(Node):
         else:
             self.pending = stamp  # a newer one supersedes the one awaited; the wait keeps its deadline
 
-    def _on_goal(self, msg: GoalBearing) -> None:
-        try:
-            self.goal = parse_goal(msg)
-        except InputError as error:
-            self.refusals.refuse("goal_bearing", str(error))
+    def _on_companion(self, index: int, msg: Any) -> None:
+        """Check, parse and store a goal_bearing, ir or odom (``COMPANIONS[index - 1]``), then note its stamp."""
+        topic = COMPANIONS[index - 1]
+        if self._foreign(topic, msg.trial):
             return
-        self._companion(1, stamp_ns(msg.header.stamp))
-
-    def _on_ir(self, msg: IrReadings) -> None:
         try:
-            self.ir = parse_ir(msg, len(self.model.ir_angles))
+            self.inputs[index] = (parse_goal(msg) if index == 1 else parse_ir(msg, len(self.model.ir_angles))
+                                  if index == 2 else parse_odom(msg))
         except InputError as error:
-            self.refusals.refuse("ir", str(error))
+            self.refusals.refuse(topic, str(error))
             return
-        self._companion(2, stamp_ns(msg.header.stamp))
-
-    def _on_odom(self, msg: Odometry2D) -> None:
-        try:
-            self.odom = parse_odom(msg)
-        except InputError as error:
-            self.refusals.refuse("odom", str(error))
-            return
-        self._companion(3, stamp_ns(msg.header.stamp))
+        self._companion(index, stamp_ns(msg.header.stamp))
 
     def _companion(self, index: int, stamp: int) -> None:
         """Note a companion input (``stamps[index]``) stamped ``stamp``; act if that completes a cycle."""
@@ -252,11 +257,11 @@ class LDNode(Node):
             self.wait_timer.cancel()
         if self.safety.state == "stopped":
             return
-        if self.failed or zero:
+        if self.failed or self.trial.held or zero:
             left = right = 0.0
         else:
-            left, right = self.controller.command(self.params, rb[0], rb[1], rb[2], self.goal[0], self.goal[1],
-                                                  self.ir, self.odom)
+            goal, ir, odom = self.inputs[1:]
+            left, right = self.controller.command(self.params, rb[0], rb[1], rb[2], goal[0], goal[1], ir, odom)
         self.done_stamp = stamp
         self.command = (float(left), float(right))
         self.safety.answered = rb[3]

@@ -2,12 +2,15 @@
 
 States (``RobotStatus.state``): ``running`` (acting on fresh sensing), ``stale`` (no range_bearing for
 more than ``max_sensing_age`` wall seconds, or none yet: the base was stopped), ``failed`` (told to
-fail: the base was stopped until the next trial) and ``stopped`` (shutting down). A steady-clock
+fail: the base was stopped until the next trial), ``held`` (joined a running trial late: stopped
+until the next trial) and ``stopped`` (shutting down). A steady-clock
 timer (wall time, also under simulated time) checks the sensing age every ``WATCH_PERIOD`` s; every
 stop commands zero once, stamped with the last sensing cycle answered (so a lockstep simulator,
 which takes only commands stamped with the cycle it awaits, ignores it). Each state change is
 logged in one line and published at once on ``status`` (reliable, depth 10); the status also goes
-out every ``status_period`` s.
+out every ``status_period`` s. Only what a lab must look at is a warning: a running robot losing its
+sensing during a trial, and a hold; going stale between trials or before the first sensing of a
+trial, and a failure the trial manager decided, are normal (info).
 """
 from __future__ import annotations
 
@@ -16,16 +19,15 @@ import time
 from builtin_interfaces.msg import Time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from flocking_interfaces.msg import RobotStatus
-from flocking_ros.adapter import QUIET_PUB
+from flocking_ros.adapter import QUIET_PUB, STATUS
 
 from .base import Base
 from .inputs import RefusalLog
+from .trial import RobotTrial
 
-STATES = ("running", "stale", "failed", "stopped")
-STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+STATES = ("running", "stale", "failed", "held", "stopped")
 WATCH_PERIOD = 0.05  # s (steady clock): how often the sensing age is checked
 
 
@@ -44,12 +46,13 @@ class Safety:
         self.sensed_at: float | None = None  # time.monotonic() of the freshest range_bearing
         self.answered = Time()  # stamp of the last sensing cycle answered
         self.stale_stops = 0
+        self.trial: RobotTrial | None = None  # the node's current trial (set by the node)
         self.cycles_received = 0  # this trial
         self.cycles_missed = 0
         self._last_cycle: int | None = None
         self._next_status = time.monotonic()
         self._msg = RobotStatus(robot_id=robot_id)
-        self.publisher = node.create_publisher(RobotStatus, "status", STATUS_QOS, event_callbacks=QUIET_PUB)
+        self.publisher = node.create_publisher(RobotStatus, "status", STATUS, event_callbacks=QUIET_PUB)
         self.timer = node.create_timer(WATCH_PERIOD, self.watch, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def set_state(self, state: str, why: str) -> None:
@@ -57,7 +60,8 @@ class Safety:
         if state == self.state:
             return
         line = f"{self.state} -> {state}: {why}"
-        if state in ("stale", "failed"):  # rclpy wants one severity per call site
+        lost_mid_trial = state == "stale" and self.state == "running" and self.trial is not None and self.trial.running
+        if lost_mid_trial or state == "held":  # rclpy wants one severity per call site
             self.node.get_logger().warning(line)
         else:
             self.node.get_logger().info(line)
@@ -68,8 +72,8 @@ class Safety:
         """Start a new trial (sensing cycle 0): clear a failure and this trial's cycle counts."""
         self.cycles_received = self.cycles_missed = 0
         self._last_cycle = None
-        if self.state == "failed":
-            self.set_state("running", "a new trial started")
+        if self.state in ("failed", "held"):
+            self.set_state("stale", "a new trial was announced: waiting for its sensing")
 
     def count_cycle(self, cycle: int) -> None:
         """Count a range_bearing of a new sensing cycle numbered ``cycle``; a gap in the numbers is missed."""
@@ -82,6 +86,9 @@ class Safety:
     def sensed(self) -> None:
         """Note that a range_bearing (fit to act on) just arrived: sensing is fresh."""
         now = time.monotonic()
+        if self.state == "held":
+            self.sensed_at = now
+            return
         if self.state == "stale":
             gap = f"after {now - self.sensed_at:.2f} s" if self.sensed_at is not None else "for the first time"
             self.set_state("running", f"sensing arrived {gap}")
@@ -104,6 +111,12 @@ class Safety:
             self.base.stop(self.answered)
             self.set_state("failed", why)
 
+    def hold(self, why: str) -> None:
+        """Hold the base (joined a running trial late): command zero at once, until the next trial."""
+        if self.state != "stopped":
+            self.base.stop(self.answered)
+            self.set_state("held", why)
+
     def stop(self, why: str) -> None:
         """Shutting down: command zero and publish the final status."""
         if self.state != "stopped":
@@ -123,5 +136,7 @@ class Safety:
         msg.commands_clamped = self.base.clamped
         msg.inputs_refused = self.refusals.refused
         msg.stale_stops = self.stale_stops
+        msg.trial = self.trial.current if self.trial is not None else 0
+        msg.inputs_foreign = self.trial.foreign if self.trial is not None else 0
         self.publisher.publish(msg)
         self._next_status = now + self.status_period

@@ -83,42 +83,106 @@ def test_main_refuses_boids_with_exit_status_2(ros_env_factory: Callable[[int], 
     assert "ld_node: error: controller must be one of ld, centring" in capsys.readouterr().err
 
 
-def test_failed_robot_commands_zero_until_next_trial(context: object, monkeypatch: pytest.MonkeyPatch) -> None:
-    from builtin_interfaces.msg import Time
+class FeedOne:
+    """Feed an in-process LD node one sensory cycle at a time (its subscription callbacks), as a source would."""
 
-    from flocking_interfaces.msg import FailureEvent, GoalBearing, IrReadings, Odometry2D, RangeBearingArray
+    def __init__(self, node: object, trial: int) -> None:
+        self.node = node
+        self.trial = trial
+        self.t0 = node.get_clock().now().nanoseconds  # type: ignore[attr-defined]
+
+    def announce(self, trial: int, running: bool = True) -> None:
+        from flocking_interfaces.msg import TrialState
+
+        self.trial = trial
+        self.node.trial._on_state(TrialState(trial=trial, running=running))  # type: ignore[attr-defined]
+
+    def cycle(self, k: int, trial: int | None = None, offset_s: float = 0.0) -> None:
+        from flocking_interfaces.msg import GoalBearing, IrReadings, Odometry2D, RangeBearingArray
+        from flocking_ros.adapter import to_stamp
+
+        tag = self.trial if trial is None else trial
+        stamp = to_stamp(self.t0 + int((0.1 * k + offset_s) * 1e9))
+        rb = RangeBearingArray(range=[1.0], bearing=[0.5], cycle=k, trial=tag)
+        goal = GoalBearing(bearing=0.3, trial=tag)
+        ir = IrReadings(range=[0.8] * 4, trial=tag)
+        odom = Odometry2D(x=0.1 * k, y=0.0, heading=0.0, trial=tag)
+        for msg in (rb, goal, ir, odom):
+            msg.header.stamp = stamp
+        node = self.node
+        node._on_range_bearing(rb)  # type: ignore[attr-defined]
+        for index, msg in enumerate((goal, ir, odom), start=1):
+            node._on_companion(index, msg)  # type: ignore[attr-defined]
+
+
+@pytest.fixture()
+def robot(context: object, monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[object, FeedOne, list]]:
     from ld_flocking.node import LDNode
 
     node = LDNode(1, context=context)
     sent: list[tuple[float, float]] = []
     monkeypatch.setattr(node.base.publisher, "publish", lambda msg: sent.append((msg.left, msg.right)))
     try:
-        def cycle(k: int) -> None:
-            stamp = Time(sec=10 + k)
-            rb = RangeBearingArray(range=[1.0], bearing=[0.5], cycle=k)
-            rb.header.stamp = stamp
-            goal = GoalBearing(bearing=0.3)
-            goal.header.stamp = stamp
-            ir = IrReadings(range=[0.8] * 4)
-            ir.header.stamp = stamp
-            odom = Odometry2D(x=0.1 * k, y=0.0, heading=0.0)
-            odom.header.stamp = stamp
-            node._on_range_bearing(rb)
-            node._on_goal(goal)
-            node._on_ir(ir)
-            node._on_odom(odom)
-
-        cycle(0)
-        cycle(1)
-        assert sent[-1] != (0.0, 0.0)
-        event = FailureEvent(robot_id=1, cause="injected")
-        event.header.stamp = Time(sec=11)
-        node._on_failure(event)
-        assert sent[-1] == (0.0, 0.0)  # at once, not only at the next cycle
-        cycle(2)
-        cycle(3)
-        assert sent[-2:] == [(0.0, 0.0), (0.0, 0.0)]
-        cycle(0)  # a new trial: working again
-        assert sent[-1] != (0.0, 0.0)
+        yield node, FeedOne(node, 0), sent
     finally:
         node.destroy_node()
+
+
+def test_failed_robot_commands_zero_until_the_manager_announces_a_new_trial(robot: tuple) -> None:
+    from flocking_interfaces.msg import FailureEvent
+
+    node, feed, sent = robot
+    feed.announce(7)
+    feed.cycle(0)
+    feed.cycle(1)
+    assert sent[-1] != (0.0, 0.0)
+    node._on_failure(FailureEvent(robot_id=1, cause="injected", trial=7))
+    assert sent[-1] == (0.0, 0.0)  # at once, not only at the next cycle
+    feed.cycle(2)
+    feed.cycle(3)
+    assert sent[-2:] == [(0.0, 0.0), (0.0, 0.0)]
+    feed.cycle(0, offset_s=1.0)  # a sensing cycle 0 (a replayed bag, a second simulator) does not revive it
+    feed.cycle(1, offset_s=1.0)
+    assert sent[-1] == (0.0, 0.0) and node.safety.state == "failed"
+    feed.announce(8)  # only a new trial does
+    feed.cycle(0, offset_s=2.0)
+    assert sent[-1] != (0.0, 0.0) and node.safety.state == "running"
+
+
+def test_failures_and_readings_of_another_trial_are_refused_and_counted(robot: tuple) -> None:
+    from flocking_interfaces.msg import FailureEvent
+
+    node, feed, sent = robot
+    feed.announce(7)
+    feed.cycle(0)
+    count = len(sent)
+    node._on_failure(FailureEvent(robot_id=1, cause="injected", trial=99))  # another graph's failure
+    assert node.safety.state == "running" and len(sent) == count
+    feed.cycle(1, trial=99)
+    assert len(sent) == count and node.trial.foreign == 4  # all four readings of the cycle refused
+    feed.cycle(1)
+    assert len(sent) == count + 1 and sent[-1] != (0.0, 0.0)
+
+
+def test_a_stamp_from_the_future_is_refused_and_cannot_freeze_the_robot(robot: tuple) -> None:
+    node, feed, sent = robot
+    feed.announce(7)
+    feed.cycle(0)
+    count = len(sent)
+    feed.cycle(1, offset_s=1e5)  # well formed, of this trial, stamped a day ahead
+    assert len(sent) == count and node.trial.foreign == 1 and node.refusals.refused == 1
+    feed.cycle(1)
+    feed.cycle(2)
+    assert len(sent) == count + 2 and sent[-1] != (0.0, 0.0)  # real sensing still acted on
+
+
+def test_a_node_that_joins_a_running_trial_late_is_held_until_the_next(robot: tuple) -> None:
+    node, feed, sent = robot
+    feed.announce(7)  # the latched announcement a restarted node reads first
+    feed.cycle(150)
+    feed.cycle(151)
+    assert node.safety.state == "held" and sent and all(c == (0.0, 0.0) for c in sent)
+    feed.announce(7, running=False)
+    feed.announce(8)
+    feed.cycle(0, offset_s=20.0)
+    assert node.safety.state == "running" and sent[-1] != (0.0, 0.0)

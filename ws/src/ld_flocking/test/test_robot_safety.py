@@ -19,7 +19,7 @@ from typing import Any, Callable, ContextManager, Iterator
 
 import pytest
 
-T0 = 1_000_000_000  # ns: stamp of cycle 0
+T0 = time.time_ns()  # ns: stamp of cycle 0 (wall clock: the LD nodes refuse stamps far from theirs)
 DT = 100_000_000  # ns between cycles (stamp time)
 IR_CLEAR = [0.8] * 4
 
@@ -79,6 +79,18 @@ class Driver:
             self.node.create_subscription(Twist, f"/robot_{k}/cmd_vel", self._recorder(self.twists[k], raw=True),
                                           reliable)
         self.failures = self.node.create_publisher(FailureEvent, "/trial/failures", reliable)
+        from flocking_interfaces.msg import TrialState
+        from flocking_ros.trial_tag import TRIAL_CURRENT, TRIAL_QOS
+
+        self.trial_pub = self.node.create_publisher(TrialState, TRIAL_CURRENT, TRIAL_QOS)
+        self.trial = 0  # the trial announced (0: none, as without a trial manager)
+
+    def announce(self, trial: int) -> None:
+        """Announce a new running trial, as the trial manager does; readings and failures are tagged with it."""
+        from flocking_interfaces.msg import TrialState
+
+        self.trial = trial
+        self.trial_pub.publish(TrialState(trial=trial, running=True))
 
     def _recorder(self, out: list[Any], raw: bool = False) -> Callable[[Any], None]:
         from flocking_ros.adapter import stamp_ns
@@ -102,6 +114,8 @@ class Driver:
                 "ir": IrReadings(range=IR_CLEAR, angle=[1.0, 0.3, -0.3, -1.0], min_range=0.1, max_range=0.8),
                 "goal_bearing": GoalBearing(bearing=0.3),
                 "range_bearing": RangeBearingArray(range=[1.0, 1.5], bearing=[0.5, -0.4], cycle=cycle)}
+        for msg in msgs.values():
+            msg.trial = self.trial
         for key, value in bad.items():
             topic, field = key.split("__")
             setattr(msgs[topic], field, value)
@@ -115,7 +129,7 @@ class Driver:
         from flocking_interfaces.msg import FailureEvent
         from flocking_ros.adapter import to_stamp
 
-        event = FailureEvent(robot_id=k, cause="injected")
+        event = FailureEvent(robot_id=k, cause="injected", trial=self.trial)
         event.header.stamp = to_stamp(stamp)
         self.failures.publish(event)
 
@@ -177,7 +191,8 @@ def rig(ros_env_factory: Callable[[int], ContextManager[None]]) -> Iterator[Driv
         context = Context()
         rclpy.init(context=context)
         nodes = [LDNode(k, context=context, parameter_overrides=[Parameter(name, value=value) for name, value in
-                                                                  pairs + [("status_period", 0.1)]])
+                                                                  pairs + [("status_period", 0.1),
+                                                                           ("max_stamp_skew", 1e6)]])
                  for k, pairs in settings.items()]
         driver = Driver(context, list(settings), twist=(TWIST,))
         spinner = Spinner(context, nodes + [driver.node])
@@ -233,7 +248,11 @@ def test_failed_robot_stops_at_once_until_the_next_trial(rig: Driver) -> None:
     assert zero and (zero[0][2], zero[0][3]) == (0.0, 0.0)  # without waiting for the next cycle
     answer = run_cycles(rig, FAIL, range(4, 6))
     assert (answer[2], answer[3]) == (0.0, 0.0)
-    answer = run_cycles(rig, FAIL, range(1), offset=10 * DT)  # cycle 0 of a new trial
+    answer = run_cycles(rig, FAIL, range(1), offset=10 * DT)  # a sensing cycle 0 alone does not revive it
+    assert (answer[2], answer[3]) == (0.0, 0.0) and rig.state_is(FAIL, "failed")
+    rig.announce(11)  # the trial manager's new trial does
+    wait_for(lambda: (s := rig.last_status(FAIL)) is not None and s.trial == 11, 5.0, "the new trial to arrive")
+    answer = run_cycles(rig, FAIL, range(1), offset=20 * DT)
     assert (answer[2], answer[3]) != (0.0, 0.0)
     wait_for(lambda: rig.state_is(FAIL, "running"), 2.0, "state running in the new trial")
 
@@ -311,11 +330,11 @@ ROOT = Path(__file__).resolve().parents[4]
 CONFIG = "max_sensing_age: 5.0\ncompanion_wait: 0.0\nld: {V: 0.25}\n"
 
 
-def resend(driver: Driver, k: int) -> tuple[float, int, float, float] | None:
-    """Publish robot ``k``'s cycle 0 and return its answer if it came within 0.1 s."""
-    driver.publish(k, 0, stamp_of(0))
+def resend(driver: Driver, k: int, stamp: int) -> tuple[float, int, float, float] | None:
+    """Publish robot ``k``'s cycle 0 stamped ``stamp`` and return its answer if it came within 0.1 s."""
+    driver.publish(k, 0, stamp)
     time.sleep(0.1)
-    return driver.command_for(k, stamp_of(0))
+    return driver.command_for(k, stamp)
 
 
 @pytest.mark.parametrize("how", ["sigterm-robot", "sigint-ids", "sighup-flock-robot"])
@@ -343,7 +362,8 @@ def test_stop_signal_commands_zero_then_exits_0(how: str, tmp_path: Path,
         try:
             wait_for(lambda: all(driver.matched(k) for k in robots), 30.0, "the LD node process to match")
             for k in robots:  # re-sent until answered: the first messages may go out before both ends matched
-                answer = wait_for(lambda: resend(driver, k), 20.0, f"robot {k}'s first answer")
+                stamp = time.time_ns()
+                answer = wait_for(lambda: resend(driver, k, stamp), 20.0, f"robot {k}'s first answer")
                 assert (answer[2], answer[3]) != (0.0, 0.0)
             killed = time.monotonic()
             proc.send_signal(sig)

@@ -96,6 +96,7 @@ class TrackerNode(Node):
         self.ir = IrCaster(self.world, self.robot)
         self.stats = TrackerStats(float(value("camera_timeout").value))
         self.cycle = 0  # sensing cycles since the tracks were initialised
+        self.trial = 0  # the trial of the latest go (0: none yet, or the sensing gate 'always')
         self.reset_requested = False
         self.last_init: np.ndarray | None = None  # the previous init_topic poses
         self.pending_init: np.ndarray | None = None  # start poses, applied at the next frame's time
@@ -182,6 +183,7 @@ class TrackerNode(Node):
 
     def _on_go(self, msg: CycleGo) -> None:
         stamp = stamp_ns(msg.header.stamp)
+        self.trial = int(msg.trial)  # the sensing of the go's frame (and of re-tracked ones) is of its trial
         frame = self.release.go(stamp, int(msg.cycle), bool(msg.stop))
         if frame is not None:
             self._send_sensing(frame, stamp, int(msg.cycle))
@@ -234,7 +236,7 @@ class TrackerNode(Node):
         poses = sensing_poses(result)
         ir = self.ir.readings(np.ascontiguousarray(poses[:, 0]), np.ascontiguousarray(poses[:, 1]),
                               np.ascontiguousarray(poses[:, 2]))
-        self.sensing.publish(poses, ir, self.world.goal_centre, stamp, cycle, only=sensed)
+        self.sensing.publish(poses, ir, self.world.goal_centre, stamp, cycle, only=sensed, trial=self.trial)
         self.stats.latency(self.get_clock().now().nanoseconds / NS_PER_S - result.t)
         self.cycle = cycle + 1
 

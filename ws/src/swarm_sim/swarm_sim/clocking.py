@@ -2,8 +2,12 @@
 
 Lockstep: after publishing a cycle's inputs wait until every working robot has answered with a
 command stamped for that cycle, then step. A robot still silent ``resend_after`` wall seconds after
-the inputs went out gets its inputs again (and again every ``resend_after``); one still silent ``watchdog_timeout``
-s after is stopped for good (reported in the next ``SimCycle.stopped``) and the cycle steps. A command
+the inputs went out gets its inputs again (and again every ``resend_after``); one still silent
+``watchdog_timeout`` s after the cycle's first answer is stopped for good (reported in the next
+``SimCycle.stopped``) and the cycle steps. The watchdog counts from the first answer, not from the
+publication: until some robot answered, the cycle's sensing may not have reached anyone yet (the
+tracker senses from camera frames and may be slow, above all at a trial's first frame), and a cycle
+nobody answers is a dead graph, which the trial manager aborts (its ``sim_timeout``). A command
 stamped for the awaited cycle that comes before the cycle's go (the tracker senses from the frame of
 the step's poses and may be quicker than the go reaches this node) is kept and counts as the answer.
 
@@ -57,6 +61,7 @@ class Lockstep:
         self.published_at = 0.0  # perf_counter (s) of the current cycle's input publication
         self.resends = 0  # times the current cycle's late inputs were re-sent
         self.early: dict[int, np.ndarray] = {}  # answers stamped for the awaited cycle, come before its go
+        self.first_answer: float | None = None  # perf_counter (s) of the awaited cycle's first answer
 
     @staticmethod
     def timer_period(dt: float, resend_after: float, time_scale: float) -> float:
@@ -77,6 +82,7 @@ class Lockstep:
         sim = self.sim
         self.published_at = published_at
         self.resends = 0
+        self.first_answer = published_at if self.early else None
         self.pending = {i for i in range(sim.n) if not sim.failed[i]}
         for robot, wheels in self.early.items():
             if robot in self.pending:
@@ -98,7 +104,10 @@ class Lockstep:
         if sim.waiting_go:
             self.early[robot] = wheels
             return
-        sim.stats.latencies.append(time.perf_counter() - self.published_at)
+        now = time.perf_counter()
+        sim.stats.latencies.append(now - self.published_at)
+        if self.first_answer is None:
+            self.first_answer = now
         sim.wheels[robot] = wheels
         self.pending.discard(robot)
         if not self.pending:
@@ -111,7 +120,7 @@ class Lockstep:
             return
         sim = self.sim
         late = now - self.published_at
-        if late > timeout:
+        if self.first_answer is not None and now - self.first_answer > timeout:
             sim.watchdog_stop(sorted(self.pending), late)
             self.pending.clear()
             sim.step()

@@ -45,9 +45,9 @@ class WorldOutputs:
         return self.pose_array
 
     def tick(self, cycle: int, ns: int, after: np.ndarray, applied: np.ndarray, stopped: list[int],
-             clamped: np.ndarray, rejected: np.ndarray) -> SimCycle:
-        """Publish and return the SimCycle of ``cycle`` (stamp ``ns``): poses after the step, wheels, counts."""
-        tick = SimCycle()
+             clamped: np.ndarray, rejected: np.ndarray, trial: int = 0) -> SimCycle:
+        """Publish and return the SimCycle of ``cycle`` of ``trial`` (stamp ``ns``): poses after the step, wheels."""
+        tick = SimCycle(trial=trial)
         tick.header.stamp = to_stamp(ns)
         tick.header.frame_id = "world"
         tick.cycle = cycle

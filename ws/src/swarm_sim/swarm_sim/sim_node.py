@@ -127,6 +127,7 @@ class SimNode(Node):
         self.waiting_go = False
         self.cycle = 0
         self.seed = 0
+        self.trial = 0  # the trial manager's id of the running trial (Reposition's; 0 = none)
         self.range_noise = 0.0  # m
         self.bearing_noise = 0.0  # rad
         self.trial_start_ns = 0
@@ -154,15 +155,16 @@ class SimNode(Node):
             response.success = False
             response.message = str(error)
             return response
-        self._start_trial(poses, int(request.seed))
+        self._start_trial(poses, int(request.seed), int(request.trial))
         response.success = True
         response.message = f"{self.n} robots placed in the start area of {self.world.name} (seed {self.seed})"
         response.poses = self.outputs.pose_array
         return response
 
-    def _start_trial(self, poses: np.ndarray, seed: int) -> None:
-        """Place the robots at ``poses`` (n, 3) and wait for the first /sim/go, one cycle on."""
+    def _start_trial(self, poses: np.ndarray, seed: int, trial: int = 0) -> None:
+        """Place the robots at ``poses`` (n, 3) for ``trial`` and wait for the first /sim/go, one cycle on."""
         self.physics.reset(poses)
+        self.trial = trial
         self.stats.start_trial()
         self.gate.start_trial()
         self.seed = seed
@@ -186,8 +188,9 @@ class SimNode(Node):
     def _on_go(self, msg: CycleGo) -> None:
         if self.continuous:
             return  # the lab's floor: failed robots are stopped by their own LD nodes
-        if not self.running or not self.clocking.accepts_go(stamp_ns(msg.header.stamp), msg.cycle):
-            return  # not running, or stale (an earlier trial or cycle)
+        if not self.running or msg.trial != self.trial or not self.clocking.accepts_go(stamp_ns(msg.header.stamp),
+                                                                                        msg.cycle):
+            return  # not running, or stale (another trial, an earlier cycle)
         for robot in msg.failed:
             if robot < self.n and not self.failed[robot]:
                 self.failed[robot] = True
@@ -216,7 +219,7 @@ class SimNode(Node):
         poses = self.physics.poses()
         ir = self.physics.ir_readings()
         return self.sensing.publish(poses, ir, self.world.goal_centre, self.sim_ns, self.cycle,
-                                    self.range_noise, self.bearing_noise, self.seed, only)
+                                    self.range_noise, self.bearing_noise, self.seed, only, self.trial)
 
     def _on_command(self, robot: int, msg: WheelSpeeds) -> None:
         if self.running and self.clocking.takes(robot, stamp_ns(msg.header.stamp)):
@@ -244,7 +247,7 @@ class SimNode(Node):
             self._publish_clock()
         # the tick first: it names the robots the watchdog stopped before the poses end the cycle
         self.last_tick = self.outputs.tick(self.cycle, self.sim_ns, after, applied, self.stopped, self.gate.clamped,
-                                           self.gate.rejected)
+                                           self.gate.rejected, self.trial)
         self.outputs.poses(after, self.sim_ns)
         self.stopped = []
         self.waiting_go = not self.continuous
@@ -259,7 +262,7 @@ class SimNode(Node):
             self.physics.set_failed(robot)
             self.stopped.append(robot)
             self.stats.watchdog_stops += 1
-            event = FailureEvent(robot_id=robot, cause="watchdog")
+            event = FailureEvent(robot_id=robot, cause="watchdog", trial=self.trial)
             event.header.stamp = stamp
             self.failure_pub.publish(event)
 

@@ -7,7 +7,9 @@ the simulator watchdog's stops, robots unseen for ``lost_timeout`` s failed (cau
 ``TrialBook`` cycle, status and feedback, the next cycle's failures (injected, then random), the
 spread, and the go on ``/sim/go``. No frame for ``sim_timeout`` wall s aborts the trial (naming the
 latest ``/diagnostics`` warning); ``heartbeat`` keeps ``/trial/status`` going. With ground truth on
-``/sim/poses`` the trial is scored from it too (``trial_manager.truth``).
+``/sim/poses`` the trial is scored from it too (``trial_manager.truth``). Gos, failures and ticks carry
+the trial's id; frames stamped over ``max_stamp_skew`` from this node's clock are refused; a trial
+whose robots all failed (not by the task) before any moved is aborted.
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ from rclpy.task import Future
 
 from flocking_core.trial.book import TrialBook
 from flocking_interfaces.action import RunTrial
-from flocking_interfaces.msg import CycleGo, FailureEvent, SimCycle, TrialStatus
+from flocking_interfaces.msg import CycleGo, SimCycle, TrialStatus
 from flocking_ros.adapter import (
     CYCLE_GO,
     QUIET_PUB,
@@ -33,8 +35,12 @@ from flocking_ros.adapter import (
     stamp_ns,
     to_stamp,
 )
+from flocking_ros.throttle import RateLimitedLog
+from flocking_ros.trial_tag import node_skew_error
 
+from .contact import RobotContact
 from .errors import TrialError
+from .failures import TrialFailures
 from .source_watch import SourceWatch
 from .truth import GroundTruth
 from .waiting import SteadyWait
@@ -42,6 +48,7 @@ from .waiting import SteadyWait
 WATCHDOG_PERIOD = 0.2  # s (wall) between two checks of the source watchdog
 HEARTBEAT = 0.5  # s (wall): /trial/status at least this often while a trial runs
 START_MATCH_M = 0.15  # m: a teleported trial starts with a frame that sees every robot this near its placed pose
+MOVED_M = 0.01  # m: a robot this far from its start pose has moved (a trial whose robots all failed before: aborted)
 
 PoseListener = Callable[[int, np.ndarray], None]  # (stamp ns, poses (n, 3) NaN = not seen)
 
@@ -49,22 +56,23 @@ PoseListener = Callable[[int, np.ndarray], None]  # (stamp ns, poses (n, 3) NaN 
 class CycleDriver:
     """The book of the running trial (None between trials) and its exchange with the pose source."""
 
-    def __init__(self, node: Node, dt: float, wait: SteadyWait) -> None:
+    def __init__(self, node: Node, dt: float, wait: SteadyWait, robots: int) -> None:
         self.node = node
         self.dt = dt  # s of simulated time per cycle
         self.dt_ns = seconds_to_ns(dt)
         self.wait = wait
         self.go_pub = node.create_publisher(CycleGo, CYCLE_GO, RELIABLE, event_callbacks=QUIET_PUB)
-        self.failure_pub = node.create_publisher(FailureEvent, "/trial/failures", RELIABLE, event_callbacks=QUIET_PUB)
+        self.failures = TrialFailures(node)
         self.status_pub = node.create_publisher(TrialStatus, "/trial/status", RELIABLE, event_callbacks=QUIET_PUB)
         node.create_subscription(PoseArray, ROBOT_POSES, self._on_poses, RELIABLE, event_callbacks=QUIET_SUB)
         node.create_subscription(SimCycle, "/sim/cycle", self._on_sim_cycle, RELIABLE, event_callbacks=QUIET_SUB)
         self.source = SourceWatch(node)
         self.truth = GroundTruth(node, self.dt_ns)
+        self.contact = RobotContact(node, robots)
+        self.refused = RateLimitedLog(node.get_logger().warning)
         self.listeners: list[PoseListener] = []  # e.g. the driving repositioner: every /robot_poses message
         self.book: TrialBook | None = None
         self.goal_handle: Any = None
-        self.injected: list[int] = []  # robots to fail at the next cycle, in request order
         self.done: Future | None = None  # result: "" when the trial ended, else why it was aborted
         self.start_ns = 0  # the first frame stamped at or after this is cycle 0 (ns)
         self.placed: np.ndarray | None = None  # the teleported start poses (n, 3), None when driven
@@ -72,25 +80,26 @@ class CycleDriver:
         self.last_frame = 0.0  # time.perf_counter() of the last new frame (or of the start)
         self.last_go: CycleGo | None = None
         self.previous = np.empty((0, 3))  # the poses that ended the last cycle (held where not seen)
-        self.causes: list[str] = []  # per robot: why it failed ("" = working)
+        self.start = np.empty((0, 3))  # the poses of cycle 0
         self.scored: tuple[np.ndarray, bool] = (np.empty((0, 3)), False)  # the last cycle's frame, and if it had one
-        self.stops: list[int] = []  # robots the simulator's watchdog stopped, not yet in the book
         self.status_sent = 0.0  # time.perf_counter() of the last /trial/status
         self.clamped: list[int] = []  # per robot: commands the simulator clipped (the trial's last tick)
         self.rejected: list[int] = []  # per robot: commands the simulator ignored (not finite)
 
-    async def drive(self, book: TrialBook, start_ns: int, goal_handle: Any, placed: np.ndarray | None = None) -> float:
-        """Run ``book`` from the first frame stamped at or after ``start_ns`` until it ends; its wall time (s).
+    async def drive(self, book: TrialBook, start_ns: int, goal_handle: Any, placed: np.ndarray | None = None,
+                    trial: int = 0) -> float:
+        """Run ``book`` (trial id ``trial``) from the first frame stamped at or after ``start_ns`` to its end.
 
-        With ``placed`` (n, 3, the teleported poses) cycle 0 is the first such frame that sees every robot
-        within ``START_MATCH_M`` of them (a tracker's frame of the old tracks does not start a trial).
+        Returns its wall time (s). With ``placed`` (n, 3, the teleported poses) cycle 0 is the first such
+        frame that sees every robot within ``START_MATCH_M`` of them (not a tracker's frame of old tracks).
 
         Raises TrialError when the source watchdog aborts the trial.
         """
         self.clamped, self.rejected = [0] * book.n, [0] * book.n
-        self.causes, self.stops = [""] * book.n, []
+        self.failures.start(book.n, trial)
         self.done = Future()
         self.book, self.goal_handle = book, goal_handle
+        self.contact.start(trial)
         self.start_ns, self.zero_ns, self.placed = start_ns, -1, placed
         wall_start = self.last_frame = time.perf_counter()
         watchdog = self.wait.timer(WATCHDOG_PERIOD, self._check_source)
@@ -98,80 +107,57 @@ class CycleDriver:
             message = await self.done
         finally:
             self.node.destroy_timer(watchdog)
+            self.contact.stop()
         if message:
             raise TrialError(message)
         return time.perf_counter() - wall_start
 
     def clear(self) -> None:
         """Forget the finished (or aborted) trial."""
-        self.book, self.done, self.injected = None, None, []
+        self.book, self.done, self.failures.due = None, None, []
+        self.contact.stop()
 
     def inject(self, robot: int, robots: int) -> tuple[bool, str]:
-        """Fail ``robot`` at the next cycle of the running trial; (accepted, message).
-
-        ``robots`` is the graph's robot count (0 = unknown) to refuse an unknown id between trials.
-        """
-        book = self.book
-        n = book.n if book is not None else robots
-        if n and robot >= n:
-            return False, f"robot {robot} does not exist (robots 0..{n - 1})"
-        if book is None:
-            return False, "no trial is running"
-        if book.failed[robot] or robot in self.injected:
-            return False, f"robot {robot} has already failed"
-        self.injected.append(int(robot))
-        return True, f"robot {robot} fails at the next cycle"
+        """Fail ``robot`` at the next cycle of the running trial (``robots`` in the graph); (accepted, message)."""
+        return self.failures.inject(self.book, robot, robots)
 
     def _stamp(self, step: int) -> int:
         return self.zero_ns + step * self.dt_ns  # the nominal stamp (ns) of cycle ``step``
-
-    def _fail(self, robot: int, cause: str, stamp: int) -> bool:
-        """Fail ``robot`` in the book now for ``cause``; announce it unless the simulator did."""
-        assert self.book is not None
-        if not self.book.fail(robot):
-            return False
-        self.causes[robot] = cause
-        if cause != "watchdog":
-            self._announce(robot, cause, stamp)
-        return True
 
     def _begin(self, poses: np.ndarray, stamp: int, cycle: int) -> None:
         """Failures due at this cycle (injected, then random), spread, and the go."""
         book = self.book
         assert book is not None
-        failed = [r for r in self.injected if self._fail(r, "injected", stamp)]
-        self.injected = []
-        for robot in book.begin_cycle(poses):
-            failed.append(robot)
-            self.causes[robot] = "random"
-            self._announce(robot, "random", stamp)
+        failed = self.failures.apply_due(book, stamp)
+        failed += self.failures.random(book.begin_cycle(poses), stamp)
         scored, frame = self.scored
         self.truth.record("first" if book.step == 0 else "cycle", stamp, scored, frame, book)
         self._go(stamp, cycle, failed, False)
 
     def _go(self, stamp: int, cycle: int, failed: list[int], stop: bool) -> None:
-        go = CycleGo(cycle=cycle, failed=failed, stop=stop)
+        go = CycleGo(cycle=cycle, failed=failed, stop=stop, trial=self.failures.trial)
         go.header.stamp = to_stamp(stamp)
         self.last_go = go
         self.go_pub.publish(go)
 
-    def _announce(self, robot: int, cause: str, stamp: int) -> None:
-        event = FailureEvent(robot_id=robot, cause=cause)
-        event.header.stamp = to_stamp(stamp)
-        self.failure_pub.publish(event)
-
     def _on_sim_cycle(self, msg: SimCycle) -> None:
         """Take the simulator's tick: its watchdog's stops and the command counts (the poses end the cycle)."""
         book = self.book
-        if book is None or self.zero_ns < 0 or stamp_ns(msg.header.stamp) < self.zero_ns:
+        if book is None or self.zero_ns < 0 or msg.trial != self.failures.trial:
+            return  # no trial, or another trial's tick
+        if stamp_ns(msg.header.stamp) < self.zero_ns:
             return
-        self.stops.extend(int(r) for r in msg.stopped if r < book.n)
+        self.failures.stops.extend(int(r) for r in msg.stopped if r < book.n)
         if len(msg.clamped_commands) == book.n and len(msg.rejected_commands) == book.n:
             self.clamped = [int(c) for c in msg.clamped_commands]
             self.rejected = [int(c) for c in msg.rejected_commands]
 
     def _on_poses(self, msg: PoseArray) -> None:
         stamp = stamp_ns(msg.header.stamp)
+        skew = node_skew_error(self.node, stamp)
+        if skew:
+            self.refused.emit(f"refused a frame on {ROBOT_POSES}: {skew}")
+            return
         raw = poses_from_pose_array(msg)
         for listener in self.listeners:
             listener(stamp, raw)
@@ -207,7 +193,7 @@ class CycleDriver:
         self.zero_ns = stamp
         self.last_frame = time.perf_counter()
         self.source.start(self.book.n)
-        self.previous = poses.copy()
+        self.previous = self.start = poses.copy()
         self.book.mark_start(self.previous)
         self.truth.start(TrialBook(self.book.world, self.book.spec, self.dt, self.book.task))  # the true score
         self.scored = (poses, True)
@@ -229,15 +215,18 @@ class CycleDriver:
         """End one cycle at ``stamp`` with ``poses`` (NaN = not seen); True when the trial is over (stopped)."""
         book = self.book
         assert book is not None and self.done is not None
-        for robot in self.stops:
-            self._fail(robot, "watchdog", stamp)
-        self.stops = []
+        self.failures.apply_stops(book, stamp)
         seen = np.all(np.isfinite(poses), axis=1)
         self._check_lost(seen, stamp)
         after = np.where(seen[:, None], poses, self.previous)
         finished = book.end_cycle(self.previous, after)
         self.scored = (poses, frame)
         self.previous = after
+        moved = bool(np.any(np.hypot(*(after[:, :2] - self.start[:, :2]).T) >= MOVED_M))
+        if self.failures.only_graph_causes_at_start(book, moved):
+            self.done.set_result(f"all {book.n} robots failed before any moved (causes: {self.failures.counts()}): "
+                                 "the trial could not start")
+            return True
         if book.step % int(self.node.get_parameter("feedback_every").value) == 0 or finished:
             self.publish_status(book, running=not finished)
         if finished or (self.goal_handle is not None and self.goal_handle.is_cancel_requested):
@@ -252,7 +241,7 @@ class CycleDriver:
         assert self.book is not None
         limit = float(self.node.get_parameter("lost_timeout").value)
         for robot in self.source.newly_lost(seen, (stamp - self.zero_ns) / 1e9, self.book.failed, limit):
-            self._fail(robot, "lost", stamp)
+            self.failures.fail(self.book, robot, "lost", stamp)
             self.node.get_logger().warning(f"robot {robot} not seen by the pose source for {limit:g} s: failed "
                                            "(cause lost) for the rest of the trial")
 
@@ -284,6 +273,8 @@ class CycleDriver:
         """Abort the trial when no new frame came for ``sim_timeout`` wall seconds (the watchdog)."""
         if self.done is None or self.done.done() or self.book is None:
             return
+        if self.zero_ns >= 0:  # robots whose LD node restarted or went silent fail at the next cycle
+            self.failures.due += self.contact.due(self.failures.failed_or_due(self.book), self.node)
         limit = float(self.node.get_parameter("sim_timeout").value)
         if time.perf_counter() - self.last_frame > limit:
             where = f"cycle {self.book.step}" if self.zero_ns >= 0 else "before cycle 0"

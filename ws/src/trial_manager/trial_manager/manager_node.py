@@ -6,8 +6,9 @@ The task rules are the core's ``flocking_core.trial.book.TrialBook``, applied on
 tick by ``trial_manager.cycle.CycleDriver``.
 
 A goal with an unknown world, a theta outside [0, 1], a bad seed/timeout or bad LD parameters is
-rejected (``trial_manager.goal``); the reason is logged and published on ``/trial_manager/rejected``
-(std_msgs/String, "<number>: <reason>", numbered from 1), since an action rejection carries no text.
+rejected (``trial_manager.goal``), and so is every goal while a trial runs (one trial at a time); the
+reason is logged and published on ``/trial_manager/rejected`` (std_msgs/String, "<number> <goal id>: <reason>",
+``trial_manager.goal_server``), since an action rejection carries no text. Every goal gets an answer.
 Each goal carries its own theta: ``/set_failure_rate`` changes the failure rate of the running trial
 from its next failure period on, and is refused when no trial runs (or theta is outside [0, 1]).
 Each trial is recorded as a rosbag2 MCAP bag under ``record_dir`` (topics ``/sim/poses``,
@@ -25,13 +26,12 @@ from __future__ import annotations
 import json
 import math
 import sys
+import traceback
 from pathlib import Path
 from typing import Any
 
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from std_msgs.msg import String
 
 from flocking_core.trial.book import TrialBook
 from flocking_core.trial.spec import TrialSpec
@@ -39,30 +39,23 @@ from flocking_core.world.layout import World, load_world
 from flocking_interfaces.action import RunTrial
 from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
 from flocking_ros.adapter import (
-    LATCHED,
-    QUIET_PUB,
-    RELIABLE,
     ROBOT_POSES,
     float_range,
     int_range,
     text,
 )
 from flocking_ros.spin import run_node
+from flocking_ros.trial_tag import MAX_STAMP_SKEW
 
+from .announce import TrialAnnouncer, new_trial_id
 from .cycle import CycleDriver
 from .errors import TrialError
 from .goal import spec_from_goal, with_failure_rate
-from .interrupted import (
-    default_state_dir,
-    interrupted_record,
-    read_marker,
-    remove_marker,
-    state_folder,
-    wall_time,
-    write_marker,
-)
+from .goal_server import GoalServer
+from .interrupted import default_state_dir
 from .ld_params import LdNodeParameters
-from .record import append_summary, fill_result, trial_summary
+from .ledger import TrialLedger, aborted_record
+from .record import fill_result, trial_summary
 from .recorder import TrialRecorder
 from .start import make_driver, to_start
 from .truth import TRUTH_KEYS, tracking_json
@@ -81,38 +74,42 @@ class TrialManager(Node):
         self.robot_count = int(self.get_parameter("robots").value)
         self.dt = float(self.get_parameter("dt").value)
         self.wait = SteadyWait(self)
-        self.cycles = CycleDriver(self, self.dt, self.wait)
-        self.reject_pub = self.create_publisher(String, "~/rejected", RELIABLE, event_callbacks=QUIET_PUB)
-        self.aborted_pub = self.create_publisher(String, "~/aborted", LATCHED, event_callbacks=QUIET_PUB)
-        self.marker_dir = state_folder(self.get_parameter("record_dir").value, self.get_parameter("state_dir").value)
-        self._report_interrupted()
+        robots = self._graph_robots(self.get_parameter("world").value)
+        self.cycles = CycleDriver(self, self.dt, self.wait, robots)
+        self.announcer = TrialAnnouncer(self)
+        self.ledger = TrialLedger(self, self.get_parameter("record_dir").value, self.get_parameter("state_dir").value)
+        self.ledger.report_interrupted()
         # Clients awaited inside callbacks answer in their own group (the default group is busy then).
         group = ReentrantCallbackGroup()
         self.sim_reposition = self.create_client(Reposition, "/swarm_sim/reposition", callback_group=group)
         self.create_service(Reposition, "/reposition", self._on_reposition)
         self.create_service(InjectFailure, "/inject_failure", self._on_inject)
         self.create_service(SetFailureRate, "/set_failure_rate", self._on_set_rate)
-        robots = self._graph_robots(self.get_parameter("world").value)
         self.ld_nodes = LdNodeParameters(self, group, self.wait, robots)
         self.driver = make_driver(self, robots)
-        self.action = ActionServer(self, RunTrial, "/run_trial", execute_callback=self._execute,
-                                   goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT)
+        self.action = GoalServer(self, RunTrial, "/run_trial", self._execute, self._on_goal)
         self.busy = False  # a goal is accepted and not finished
         # Taps only when recording (set at start-up, so they are matched before the first trial).
         self.recorder = TrialRecorder(self, robots, taps=bool(self.get_parameter("record_dir").value))
         self.trials = 0  # trials started
         self.theta_changes: list[tuple[float, float]] = []  # SetFailureRate during the running trial: (s, theta)
-        self.rejections = 0  # numbers the messages on ~/rejected (a client skips repeats)
 
     def _declare_parameters(self) -> None:
         self.declare_parameter("robots", 0, int_range("robots in the graph (0 = the world's count)", 0, 200))
         self.declare_parameter("world", "obs1", text("world of a goal that names none"))
+        self.worlds_dir = self.declare_parameter("worlds_dir", "", text("goals' world files", read_only=True)).value
         self.declare_parameter("dt", 0.1, float_range("sensory cycle (s of simulated time); as the simulator's",
                                                       0.01, 1.0))
         self.declare_parameter("record_dir", "", text(
             "folder for the trials' MCAP bags and results.jsonl ('' = record nothing)", read_only=True))
         self.declare_parameter("sim_timeout", 10.0, float_range(
             "abort a trial when the simulator sends no cycle for this many wall seconds", 0.1, 3600.0))
+        self.declare_parameter("contact_timeout", 3.0, float_range(
+            "fail a working robot whose LD node sent no RobotStatus for this many wall s (cause lost contact; "
+            "0 = never; only robots heard from since start-up)", 0.0, 3600.0))
+        self.declare_parameter("max_stamp_skew", MAX_STAMP_SKEW, float_range(
+            "refuse (and count) /robot_poses frames stamped further than this many s from this node's clock",
+            0.1, 1e6))
         self.declare_parameter("lost_timeout", 1.0, float_range(
             "fail a working robot the pose source has not seen for this many s of frame time (cause lost)", 0.05,
             600.0))
@@ -132,58 +129,20 @@ class TrialManager(Node):
         self.declare_parameter("state_dir", default_state_dir(), text(
             "folder of the running-trial marker when record_dir is not set", read_only=True))
 
-    def _report_interrupted(self) -> None:
-        """Report a trial that the previous manager never finished (its marker is still here) as aborted."""
-        marker = read_marker(self.marker_dir)
-        if marker is None:
-            return
-        record = interrupted_record(marker, wall_time())
-        self.get_logger().warning(f"{record['message']}: world {record['world']}, seed {record['seed']}, "
-                                  f"started {record['started_at']}; reported as aborted")
-        if record["record_dir"]:
-            try:
-                append_summary(Path(record["record_dir"]), record)
-            except OSError as error:
-                self.get_logger().error(f"could not record the interrupted trial: {error}")
-        self._unmark()
-        self.aborted_pub.publish(String(data=json.dumps(record)))
-
-    def _unmark(self) -> None:
-        try:
-            remove_marker(self.marker_dir)
-        except OSError as error:
-            self.get_logger().warning(f"could not remove the running-trial marker: {error}")
-
     def _graph_robots(self, world_name: str) -> int:
         return self.robot_count or load_world(world_name).robots
 
-    def _mark_running(self, request: RunTrial.Goal) -> None:
-        """Write the running-trial marker of ``request`` (a warning if the state folder is not writable)."""
-        info = {"world": request.world or self.get_parameter("world").value, "seed": int(request.seed),
-                "theta": float(request.theta), "started_at": wall_time(),
-                "record_dir": self.get_parameter("record_dir").value}
-        try:
-            write_marker(self.marker_dir, info)
-        except OSError as error:
-            self.get_logger().warning(f"no running-trial marker (an interruption will go unreported): {error}")
-
     # ------------------------------------------------------------------ goals and services
-    def _on_goal(self, goal: RunTrial.Goal) -> GoalResponse:
-        reason = ""
+    def _on_goal(self, goal: RunTrial.Goal) -> str:
+        """Why ``goal`` is rejected ("" = accepted: the trial manager is busy until it ends)."""
         if self.busy:
-            reason = "a trial is already running"
-        else:
-            try:
-                spec_from_goal(goal, self.get_parameter("world").value, self.robot_count)
-            except (ValueError, OSError) as error:
-                reason = str(error)
-        if not reason:
-            self.busy = True
-            return GoalResponse.ACCEPT
-        self.get_logger().warning(f"goal rejected: {reason}")
-        self.rejections += 1
-        self.reject_pub.publish(String(data=f"{self.rejections}: {reason}"))
-        return GoalResponse.REJECT
+            return "a trial is already running"
+        try:
+            spec_from_goal(goal, self.get_parameter("world").value, self.robot_count, self.worlds_dir)
+        except (ValueError, OSError) as error:
+            return str(error)
+        self.busy = True
+        return ""
 
     async def _on_reposition(self, request: Reposition.Request, response: Reposition.Response) -> Reposition.Response:
         if self.busy:
@@ -225,28 +184,29 @@ class TrialManager(Node):
     # ------------------------------------------------------------------ the trial
     async def _execute(self, goal_handle: Any) -> RunTrial.Result:
         result = RunTrial.Result()
-        self._mark_running(goal_handle.request)
+        request, default_world = goal_handle.request, self.get_parameter("world").value
+        trial = new_trial_id()
+        self.ledger.mark_running(request, default_world, trial)
         heartbeat = self.wait.timer(HEARTBEAT_PERIOD, self.cycles.heartbeat)
         try:
-            spec, world, name = spec_from_goal(goal_handle.request, self.get_parameter("world").value,
-                                               self.robot_count)
-            if goal_handle.request.use_parameters:
+            spec, world, name = spec_from_goal(request, default_world, self.robot_count, self.worlds_dir)
+            if request.use_parameters:
                 await self.ld_nodes.set(spec.params, world.robots)
                 record = {"params_source": "goal", "params": spec.params.as_dict()}
             else:
                 spec, record = await self.ld_nodes.read(spec, world.robots)
-            await self._run(goal_handle, spec, world, name, result, record)
-        except (TrialError, ValueError, OSError) as error:
-            result.message = str(error)
-            self.get_logger().error(f"trial aborted: {error}")
-            self.cycles.stop_sim()
-            self.recorder.close()
-            goal_handle.abort()
+            await self._run(goal_handle, spec, world, name, result, record, trial)
+        except Exception as error:  # noqa: BLE001 - every trial that started leaves a record (SPEC section 7)
+            if not isinstance(error, (TrialError, ValueError, OSError)):
+                self.get_logger().error(f"internal error in the trial: {traceback.format_exc()}")
+            self._abort(goal_handle, result, aborted_record(request, default_world, trial, str(error) or repr(error),
+                                                            self.ledger.started_at))
             return result
         finally:
+            self.announcer.end()
             self.destroy_timer(heartbeat)
             self.cycles.clear()
-            self._unmark()
+            self.ledger.unmark()
             self.busy = False
         if goal_handle.is_cancel_requested:
             goal_handle.canceled()
@@ -254,40 +214,55 @@ class TrialManager(Node):
             goal_handle.succeed()
         return result
 
+    def _abort(self, goal_handle: Any, result: RunTrial.Result, record: dict[str, Any]) -> None:
+        """End an accepted goal that could not run to its end: the abort, its bag and its record."""
+        result.message = record["message"]
+        self.get_logger().error(f"trial aborted: {result.message}")
+        self.cycles.stop_sim()
+        if self.recorder.recording:
+            result.bag_path = record["bag_path"] = self.recorder.abort(record)
+        self.ledger.aborted(record)
+        goal_handle.abort()
+
     def _pose_source(self) -> str:
         """Return the node(s) publishing the poses the trial is scored from."""
         return ",".join(sorted({info.node_name for info in self.get_publishers_info_by_topic(ROBOT_POSES)}))
 
     async def _run(self, goal_handle: Any, spec: TrialSpec, world: World, name: str, result: RunTrial.Result,
-                   record: dict[str, Any]) -> None:
-        """Run one validated trial: reposition, drive it, score it, record it."""
+                   record: dict[str, Any], trial: int) -> None:
+        """Run one validated trial (id ``trial``): announce it, reposition, drive it, score it, record it."""
         record_dir = self.get_parameter("record_dir").value
         if record_dir:
             self.recorder.start(Path(record_dir), f"{world.name}_seed{spec.seed}")
+        self.announcer.begin(trial, world.name, spec.seed)
         start_ns, placed, reposition = await to_start(self, spec, world, name)
         self.trials += 1
         book = TrialBook(world, spec, self.dt)
         self.theta_changes = []
-        wall = await self.cycles.drive(book, start_ns, goal_handle, placed)
+        wall = await self.cycles.drive(book, start_ns, goal_handle, placed, trial)
+        self.announcer.end()  # at once: the LD nodes going stale now is the trial's normal end
         outcome = book.result()
-        clamped, rejected = self.cycles.clamped, self.cycles.rejected
-        fill_result(result, outcome, clamped, rejected, self.cycles.causes)
-        result.message = "; ".join((["canceled"] if goal_handle.is_cancel_requested else [])
-                                   + self.cycles.source.notes())
+        clamped, rejected, causes = self.cycles.clamped, self.cycles.rejected, self.cycles.failures.causes
+        fill_result(result, outcome, clamped, rejected, causes)
+        canceled = goal_handle.is_cancel_requested
+        result.message = "; ".join((["canceled"] if canceled else []) + self.cycles.source.notes()
+                                   + self.cycles.failures.notes() + self.cycles.contact.notes)
         truth, tracking = self.cycles.truth.result(), self.cycles.truth.tracking()
         result.pose_source, result.reposition = self._pose_source(), json.dumps(reposition)
         result.true_t, result.true_d, result.true_i, result.true_cost = (truth[k] for k in TRUTH_KEYS)
         result.tracking = tracking_json(tracking)
         summary = trial_summary(world.name, spec, record, outcome, book.step, wall, result.message,
                                 self.theta_changes, clamped, rejected)
-        summary.update(pose_source=result.pose_source, failure_causes=self.cycles.causes, reposition=reposition,
+        summary.update(trial_id=trial, started_at=self.ledger.started_at,
+                       status="cancelled" if canceled else "completed" if outcome.completed else "timed out")
+        summary.update(pose_source=result.pose_source, failure_causes=causes, reposition=reposition,
                        tracking=tracking, **{k: (None if math.isnan(v) else v) for k, v in truth.items()})
         self.cycles.publish_status(book, running=False)
         if self.recorder.recording:
             await self.wait.sleep(RECORD_DRAIN)  # the last commands and poses are still on their way
             result.bag_path = self.recorder.finish(summary)
             summary["bag_path"] = result.bag_path
-            append_summary(Path(record_dir), summary)
+        self.ledger.append(summary)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -39,8 +39,8 @@ async def teleport(node: Any, spec: TrialSpec, world: World, name: str) -> tuple
     if not await node.wait.service_ready(node.sim_reposition):
         raise TrialError("the simulator's /swarm_sim/reposition service is not available")
     try:
-        answer = (await node.wait.call([node.sim_reposition], Reposition.Request(seed=int(spec.seed), world=name),
-                                       timeout=10.0))[0]
+        request = Reposition.Request(seed=int(spec.seed), world=name, trial=node.announcer.trial)
+        answer = (await node.wait.call([node.sim_reposition], request, timeout=10.0))[0]
     except TimeoutError as error:
         raise TrialError(f"the simulator does not answer: {error}") from None
     if not answer.success:
