@@ -18,6 +18,7 @@ from rclpy.node import Node
 
 from flocking_interfaces.msg import RobotStatus
 from flocking_ros.adapter import QUIET_SUB, STATUS
+
 CONTACT_CAUSES = ("restarted", "lost contact")
 
 
