@@ -26,10 +26,11 @@ from flock_cli.containers import cli as containers_cli
 from flock_cli.options import FORMATTER
 from flock_cli.signals import Terminated, install_termination_handlers
 from flocking_core.ld.params import ParameterError
+from flocking_core.optimize.store import StoreError
 from flocking_core.world.layout import WorldError
 from flocking_ros.security import security_refusal
 
-USER_ERRORS: tuple[type[BaseException], ...] = (ParameterError, WorldError, ValueError, OSError)
+USER_ERRORS: tuple[type[BaseException], ...] = (ParameterError, WorldError, StoreError, ValueError, OSError)
 # the order ``flock --help`` lists
 COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, robot_cli, containers_cli, protocol_cli, calibrate_cli,
             study_cli)

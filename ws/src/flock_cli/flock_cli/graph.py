@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 from flock_cli.discovery import SERVER_RESTART_DELAY_S
-from flock_cli.graph_config import GraphConfig, ros_args
+from flock_cli.graph_config import GraphConfig, manager_worlds, ros_args
 from flock_cli.lab_graph import lab_commands
 from flock_cli.supervisor import RestartPolicy, Supervisor
 
@@ -36,8 +36,8 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
                watchdog_timeout=config.watchdog_timeout, sensing=config.sensing, **config.extra_sim)
     if config.sensing == "tracker" and config.mode == "realtime":
         sim.setdefault("clock_period", 0.0)  # /clock every cycle: the camera's frames fall on the cycles
-    manager = dict(common, world=config.world, robots=robots, dt=config.dt, record_dir=config.record_dir,
-                   reposition=config.reposition, **config.extra_manager)
+    manager = dict(common, **manager_worlds(config.world, config.worlds_dir), robots=robots, dt=config.dt,
+                   record_dir=config.record_dir, reposition=config.reposition, **config.extra_manager)
     commands: dict[str, list[str]] = {}
     if config.discovery_server:
         from flock_cli.discovery import parse_endpoint, server_command

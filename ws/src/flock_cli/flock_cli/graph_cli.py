@@ -144,12 +144,17 @@ def _run_trial(args: argparse.Namespace, params: LDParams | None) -> tuple[Trial
         try:
             if graph is not None:
                 client.wait_ready(timeout=120.0)
-            outcome = client.run_trial(world=args.world, theta=args.theta, seed=args.seed, timeout=args.timeout,
-                                       params=params)
+            outcome = client.run_trial(world=goal_world(args.world), theta=args.theta, seed=args.seed,
+                                       timeout=args.timeout, params=params)
         finally:
             if graph is not None:
                 graph.stop()
     return outcome, graph is not None
+
+
+def goal_world(world: str) -> str:
+    """Return ``world`` as a goal names it: a world file by its absolute path (the trial manager has another cwd)."""
+    return os.path.abspath(world) if os.path.splitext(world)[1] in (".yaml", ".yml") else world
 
 
 def _print_outcome(args: argparse.Namespace, outcome: TrialOutcome, graph: str) -> None:

@@ -1,6 +1,7 @@
 """What a simulated graph is made of (``GraphConfig``) and how its nodes get their ROS parameters."""
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,6 +34,7 @@ class GraphConfig:
     camera_source: str = ""  # a real camera (cv2.VideoCapture device, file or URL): no simulator, wall clock
     calibration: str = ""  # the real camera's calibration YAML (flock calibrate), with camera_source
     foxglove_port: int = -1  # >= 0: run the live view (lab_view) with a Foxglove server on this port (0 = any)
+    worlds_dir: str = ""  # world files goals may name ('' = the folder of ``world`` when it is a file, else none)
 
 
 
@@ -48,3 +50,22 @@ def ros_args(params: dict[str, Any]) -> list[str]:
             value = "[" + ", ".join(repr(float(v)) if not isinstance(v, str) else v for v in value) + "]"
         out += ["-p", f"{name}:={value}"]
     return out
+
+
+def manager_worlds(world: str, worlds_dir: str = "") -> dict[str, str]:
+    """Return the trial manager's ``world`` and ``worlds_dir`` parameters (absolute paths).
+
+    A world given as a file makes its folder the worlds folder unless ``worlds_dir`` names one, so
+    that the user who started the graph can run trials in it; ValueError when the file is not under
+    ``worlds_dir``.
+    """
+    folder = os.path.abspath(worlds_dir) if worlds_dir else ""
+    if os.path.splitext(world)[1] not in (".yaml", ".yml"):
+        return {"world": world, "worlds_dir": folder}
+    path = os.path.abspath(world)
+    if not folder:
+        return {"world": path, "worlds_dir": os.path.dirname(path)}
+    real, root = os.path.realpath(path), os.path.realpath(folder)
+    if os.path.commonpath([real, root]) != root:
+        raise ValueError(f"--world {world} is not under --worlds-dir {worlds_dir}: the trial manager would refuse it")
+    return {"world": path, "worlds_dir": folder}

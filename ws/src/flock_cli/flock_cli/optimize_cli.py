@@ -2,14 +2,15 @@
 
 ``register(subparsers)`` adds both sub-commands to the ``flock`` parser; each sets
 ``args.func`` to a handler returning an exit status (``sys.exit(args.func(args))``). User errors
-(bad experiment file, bad option, incompatible results database) print one line on stderr and
-return status 2, never a traceback.
+(bad experiment file, bad option, incompatible, damaged or busy results database) print one line
+on stderr and return status 2, never a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sqlite3
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
@@ -41,7 +42,8 @@ def _register_optimize(subparsers: argparse._SubParsersAction) -> None:
             "Run the paper's off-line optimiser (8 sequential 1-D races per cycle, Tukey HSD "
             "elimination, a 30-trial evaluation after each cycle) for every condition and run of an "
             "experiment, on the batch engine. Every finished trial is stored in an SQLite database; "
-            "running the same command again resumes a killed experiment without repeating a trial."
+            "running the same command again resumes a killed experiment without repeating a trial. One run "
+            "per database at a time: a second is refused at once (RESULTS_DB.lock holds the writer's pid)."
         ),
     )
     p.add_argument("--experiment", default="paper", metavar="NAME|PATH",
@@ -120,6 +122,7 @@ def _optimize(args: argparse.Namespace) -> int:
     from flocking_core.optimize.experiment_file import load_experiment
     from flocking_core.optimize.progress import make_progress
     from flocking_core.optimize.runner import run_experiment
+    from flocking_core.optimize.store import check_not_in_use, database_error
 
     exp = load_experiment(args.experiment)
     select(exp, args.conditions, args.runs)  # option errors before anything starts
@@ -131,11 +134,14 @@ def _optimize(args: argparse.Namespace) -> int:
         raise _usage(f"--workers must be >= 1, got {args.workers}")
     db = args.db or os.path.join("results", f"{exp.name}.sqlite")
     evaluate = load_evaluator(args.evaluator)
+    check_not_in_use(db)  # refused before workers or a Ray cluster start
     backend = make_backend(evaluate, workers=args.workers, ray_address=args.ray)
     progress = make_progress(f"flock optimize {exp.name} ({backend.describe()})", args.quiet)
     try:
         runner = run_experiment(exp, db, backend, args.conditions, args.runs, progress, args.chunk_size,
                                 argv=sys.argv, lookahead=args.lookahead)
+    except sqlite3.DatabaseError as err:  # damaged under a running experiment
+        raise database_error(db, err) from None
     finally:
         if progress is not None:
             progress.close()
@@ -156,9 +162,13 @@ def _optimize(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     """Write the report of a results database."""
     from flocking_core.optimize.report import write_report
+    from flocking_core.optimize.store import database_error
 
     out = args.out or (str(Path(args.db).with_suffix("")) + "-report")
-    path = write_report(args.db, out, experiment=args.experiment)
+    try:
+        path = write_report(args.db, out, experiment=args.experiment)
+    except sqlite3.DatabaseError as err:  # damaged past the pages read when it was opened
+        raise database_error(args.db, err) from None
     print(f"report: {path}")
     return 0
 

@@ -94,11 +94,15 @@ def add_graph_options(parser: argparse.ArgumentParser) -> None:
                         "manager drives them on the tracked poses; needs --sensing tracker --mode realtime)")
     parser.add_argument("--foxglove", type=int, nargs="?", const=8765, default=-1, metavar="PORT",
                         help="run the live view with a Foxglove WebSocket server on PORT (default 8765; 0 = any free)")
+    parser.add_argument("--worlds-dir", default="", metavar="DIR",
+                        help="world files that trial goals may name (default: the folder of --world when it is a "
+                        "file; otherwise shipped worlds only)")
 
 
 def graph_config(args: argparse.Namespace, world: str, record_dir: str = "") -> GraphConfig:
     """Return the graph of the ``add_graph_options`` options for ``world``, recording to ``record_dir``."""
     from flock_cli.graph import GraphConfig
+    from flock_cli.graph_config import manager_worlds
 
     if args.robots < 0:
         raise ValueError(f"--robots must be non-negative, got {args.robots}")
@@ -113,7 +117,9 @@ def graph_config(args: argparse.Namespace, world: str, record_dir: str = "") -> 
                          "tracked poses of a world that keeps moving between trials")
     if args.foxglove > 65535:
         raise ValueError(f"--foxglove: port must be in [0, 65535], got {args.foxglove}")
+    worlds_dir = getattr(args, "worlds_dir", "")
+    manager_worlds(world, worlds_dir)  # a --world file outside --worlds-dir is an error here
     return GraphConfig(robots=args.robots, world=world, backend=args.backend, mode=args.mode, dt=args.dt,
                        watchdog_timeout=args.watchdog, record_dir=record_dir, executor=args.executor,
                        ld_processes=args.ld_processes, compose=args.compose, sensing=args.sensing,
-                       reposition=args.reposition, foxglove_port=args.foxglove)
+                       reposition=args.reposition, foxglove_port=args.foxglove, worlds_dir=worlds_dir)

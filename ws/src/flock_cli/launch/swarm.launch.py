@@ -14,7 +14,7 @@ from launch_ros.actions import Node
 
 def _nodes(context):
     value = {name: LaunchConfiguration(name).perform(context)
-             for name in ("robots", "world", "backend", "mode", "dt", "watchdog_timeout", "record_dir")}
+             for name in ("robots", "world", "backend", "mode", "dt", "watchdog_timeout", "record_dir", "worlds_dir")}
     robots = int(value["robots"])
     if robots == 0:
         from flocking_core.world.layout import load_world
@@ -23,8 +23,10 @@ def _nodes(context):
     dt = float(value["dt"])
     sim = {"use_sim_time": True, "world": value["world"], "robots": robots, "backend": value["backend"],
            "mode": value["mode"], "dt": dt, "watchdog_timeout": float(value["watchdog_timeout"])}
-    manager = {"use_sim_time": True, "world": value["world"], "robots": robots, "dt": dt,
-               "record_dir": value["record_dir"]}
+    from flock_cli.graph_config import manager_worlds
+
+    manager = {"use_sim_time": True, **manager_worlds(value["world"], value["worlds_dir"]), "robots": robots,
+               "dt": dt, "record_dir": value["record_dir"]}
     return [
         Node(package="swarm_sim", executable="swarm_sim", parameters=[sim], output="screen"),
         Node(package="trial_manager", executable="trial_manager", parameters=[manager], output="screen"),
@@ -44,5 +46,7 @@ def generate_launch_description() -> LaunchDescription:
                               description="stop a robot whose command is this many wall seconds late"),
         DeclareLaunchArgument("record_dir", default_value="",
                               description="record each trial as an MCAP bag here ('' = none)"),
+        DeclareLaunchArgument("worlds_dir", default_value="",
+                              description="world files goals may name ('' = the folder of a world file, else none)"),
         OpaqueFunction(function=_nodes),
     ])

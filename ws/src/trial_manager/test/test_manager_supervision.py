@@ -125,7 +125,7 @@ def graph(ros_env_factory, tmp_path_factory) -> Iterator[dict[str, Any]]:
         sim = _start("swarm_sim.sim_node", {"world": WORLD, "robots": ROBOTS, "mode": "realtime",
                                             "watchdog_timeout": 30.0, "use_sim_time": "true"}, record / "sim.log")
         manager_params = {"world": WORLD, "robots": ROBOTS, "record_dir": str(record), "feedback_every": 100000,
-                          "sim_timeout": 3.0, "use_sim_time": "true"}
+                          "sim_timeout": 3.0, "use_sim_time": "true", "worlds_dir": str(Path(WORLD).parent)}
         procs = {"sim": sim, "manager": _start("trial_manager.manager_node", manager_params, record / "tm.log")}
         robots = Robots()
         client = TrialClient(timeout=30.0, lost_after=2.0)

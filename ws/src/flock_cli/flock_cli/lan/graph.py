@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import IO
 
 from flock_cli.discovery import DEFAULT_PORT, WRITER_HEARTBEAT_S, client_env, lossy_link_env, server_command
-from flock_cli.graph_config import ros_args
+from flock_cli.graph_config import manager_worlds, ros_args
 from flock_cli.lan.netns import WS, Lan, robot_host
 
 SERVER = "discovery_server"
@@ -97,7 +97,8 @@ class LanGraph:
         sim = dict(common, mode="realtime", time_scale=c.time_scale, watchdog_timeout=c.watchdog_timeout)
         python = sys.executable
         self._start("swarm_sim", WS, [python, "-m", "swarm_sim.sim_node", *ros_args(sim)], self.workstation_env())
-        self._start("trial_manager", WS, [python, "-m", "trial_manager.manager_node", *ros_args(common)],
+        manager = dict(common, **manager_worlds(c.world))  # a world file: its folder is the manager's worlds_dir
+        self._start("trial_manager", WS, [python, "-m", "trial_manager.manager_node", *ros_args(manager)],
                     self.workstation_env())
 
     def robot_command(self, k: int) -> list[str]:

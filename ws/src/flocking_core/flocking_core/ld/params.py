@@ -117,15 +117,14 @@ class LDParams:
 
 def load_params_yaml(path: str) -> LDParams:
     """Read an LD parameter file: a YAML mapping of parameter name to value."""
-    import yaml
+    from pathlib import Path
+
+    from flocking_core.checks import ModelError, read_yaml
 
     try:
-        with open(path, encoding="utf-8") as handle:
-            data = yaml.safe_load(handle)
-    except OSError as error:
-        raise ParameterError(f"cannot read parameter file {path}: {error.strerror}") from None
-    except yaml.YAMLError as error:
-        raise ParameterError(f"parameter file {path} is not valid YAML: {error}") from None
+        data = read_yaml(Path(path))
+    except ModelError as error:
+        raise ParameterError(f"parameter file: {error}") from None
     if data is None:
         data = {}
     try:

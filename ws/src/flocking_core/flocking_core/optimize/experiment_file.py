@@ -9,8 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence, Union
 
-import yaml
-
+from flocking_core.checks import ModelError, parse_yaml
 from flocking_core.ld import law
 from flocking_core.ld.params import DEFAULT_GRIDS, PARAM_NAMES, LDParams
 from flocking_core.trial.spec import TrialSpec
@@ -54,10 +53,12 @@ def load_experiment(name_or_path: Union[str, Path]) -> Experiment:
         text = path.read_text(encoding="utf-8")
     except OSError as err:
         raise ExperimentError(f"cannot read experiment file {path}: {err.strerror}") from None
+    except UnicodeDecodeError:
+        raise ExperimentError(f"{path}: not UTF-8 text") from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ExperimentError(f"{path}: not valid YAML: {err}") from None
+        data = parse_yaml(text, str(path))
+    except ModelError as err:
+        raise ExperimentError(str(err)) from None
     return experiment_from_dict(data, source=str(path), yaml_text=text, base_dir=path.parent)
 
 

@@ -1,6 +1,6 @@
 """Embedded SQLite results store (stdlib sqlite3, WAL mode).
 
-Tables:
+Tables (``store_file.SCHEMA``):
 - ``experiments``: one row per experiment held (its YAML text, resolved configuration and hash);
   a store refuses to mix two configurations under one name.
 - ``trials``: every finished trial, unique on (experiment, key); written as trials complete
@@ -9,6 +9,11 @@ Tables:
 - ``runs``: the latest JSON summary of each optimisation run (rewritten as it advances).
 - ``sessions``: one row per ``flock optimize`` invocation: start / last-seen / end wall time (Unix
   seconds), trials evaluated and replayed, and a fingerprint of the simulation code it ran.
+
+One writer at a time: a store opened for writing holds ``<database>.lock`` (``store_file.StoreLock``), so a
+second ``flock optimize`` on the same database is refused before it touches it (readers need no
+lock). A file that is not a results database (truncated, overwritten, another program's) is one
+StoreError naming it.
 """
 
 from __future__ import annotations
@@ -20,65 +25,10 @@ from pathlib import Path
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 from .keys import ResultRow, TrialRequest
+from .store_file import StoreInUse, StoreLock, open_database
 
-__all__ = ["ResultStore", "StoreError"]
+__all__ = ["ResultStore", "StoreError", "check_not_in_use", "database_error"]
 
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS experiments (
-    name TEXT PRIMARY KEY,
-    config_hash TEXT NOT NULL,
-    yaml TEXT NOT NULL,
-    resolved TEXT NOT NULL,
-    created REAL NOT NULL
-);
-CREATE TABLE IF NOT EXISTS trials (
-    experiment TEXT NOT NULL,
-    key TEXT NOT NULL,
-    condition TEXT NOT NULL,
-    run INTEGER NOT NULL,
-    method TEXT NOT NULL,
-    cycle INTEGER NOT NULL,
-    phase TEXT NOT NULL,
-    point INTEGER NOT NULL,
-    value REAL,
-    iteration INTEGER NOT NULL,
-    seed INTEGER NOT NULL,
-    world TEXT NOT NULL,
-    theta REAL NOT NULL,
-    controller TEXT NOT NULL,
-    V REAL, N REAL, C_param REAL, M REAL, K0 REAL, K1 REAL, K2 REAL, P REAL,
-    T REAL NOT NULL,
-    D REAL NOT NULL,
-    I REAL NOT NULL,
-    C REAL NOT NULL,
-    completed INTEGER NOT NULL,
-    failures INTEGER NOT NULL,
-    timestamp REAL NOT NULL,
-    PRIMARY KEY (experiment, key)
-);
-CREATE INDEX IF NOT EXISTS trials_by_run ON trials (experiment, condition, run, method);
-CREATE TABLE IF NOT EXISTS runs (
-    experiment TEXT NOT NULL,
-    condition TEXT NOT NULL,
-    run INTEGER NOT NULL,
-    method TEXT NOT NULL,
-    done INTEGER NOT NULL,
-    summary TEXT NOT NULL,
-    updated REAL NOT NULL,
-    PRIMARY KEY (experiment, condition, run, method)
-);
-CREATE TABLE IF NOT EXISTS sessions (
-    id INTEGER PRIMARY KEY AUTOINCREMENT,
-    experiment TEXT NOT NULL,
-    argv TEXT NOT NULL,
-    start REAL NOT NULL,
-    last_seen REAL NOT NULL,
-    end REAL,
-    trials_evaluated INTEGER NOT NULL DEFAULT 0,
-    trials_replayed INTEGER NOT NULL DEFAULT 0,
-    code TEXT
-);
-"""
 
 _PARAM_COLS = ("V", "N", "C_param", "M", "K0", "K1", "K2", "P")
 _TRIAL_COLS = (
@@ -91,33 +41,61 @@ class StoreError(RuntimeError):
     """The results store cannot be used for this experiment (e.g. different configuration)."""
 
 
+def database_error(path: Union[str, Path], err: sqlite3.Error) -> StoreError:
+    """Return the one-line StoreError of an SQLite error on the database ``path``."""
+    return StoreError(f"{path} is not a results database ({err}): move it aside or use another database")
+
+
+def check_not_in_use(path: Union[str, Path]) -> None:
+    """StoreError now when another live process writes to the database ``path`` (before a long start-up).
+
+    Only an early answer: the lock that counts is the one ``ResultStore`` takes when it opens the file.
+    """
+    if Path(path).parent.is_dir():
+        try:
+            StoreLock(Path(path)).release()
+        except StoreInUse as err:
+            raise StoreError(str(err)) from None
+
+
 class ResultStore:
-    """SQLite results store at ``path`` (created, with parent folders, if missing)."""
+    """SQLite results store at ``path`` (created, with parent folders, if missing).
+
+    Opened for writing, it holds the database's lock until ``close``: StoreError "in use by pid N"
+    when another live process holds it.
+    """
 
     def __init__(self, path: Union[str, Path], readonly: bool = False) -> None:
         self.path = Path(path)
-        if readonly:
-            if not self.path.is_file():
-                raise StoreError(f"no results database at {self.path}")
-            self.conn = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, timeout=30.0)
-        else:
+        self.lock: Optional[StoreLock] = None
+        if readonly and not self.path.is_file():
+            raise StoreError(f"no results database at {self.path}")
+        if not readonly:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.conn = sqlite3.connect(str(self.path), timeout=30.0)
-            self.conn.execute("PRAGMA journal_mode=WAL")
-            self.conn.execute("PRAGMA synchronous=NORMAL")
-            self.conn.executescript(_SCHEMA)
-            cols = {row[1] for row in self.conn.execute("PRAGMA table_info(sessions)")}
-            if "code" not in cols:  # stores created before sessions recorded the code fingerprint
-                self.conn.execute("ALTER TABLE sessions ADD COLUMN code TEXT")
-            self.conn.commit()
+            try:
+                self.lock = StoreLock(self.path)
+            except StoreInUse as err:
+                raise StoreError(str(err)) from None
         try:
-            self.conn.execute("SELECT 1 FROM trials LIMIT 1")
+            self.conn = open_database(self.path, readonly)
         except sqlite3.DatabaseError as err:
-            raise StoreError(f"{self.path} is not a results database: {err}") from None
+            self._unlock()
+            raise database_error(self.path, err) from None
+        except BaseException:
+            self._unlock()
+            raise
+
+    def _unlock(self) -> None:
+        if self.lock is not None:
+            self.lock.release()
+            self.lock = None
 
     def close(self) -> None:
-        """Close the connection."""
-        self.conn.close()
+        """Close the connection and release the database's lock."""
+        try:
+            self.conn.close()
+        finally:
+            self._unlock()
 
     def __enter__(self) -> "ResultStore":
         return self

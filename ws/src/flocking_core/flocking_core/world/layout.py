@@ -58,7 +58,8 @@ def _area(data: Any, where: str, side: float) -> tuple[float, float, float, floa
     x0, y0 = point(require(data, "corner", where), f"{where}.corner")
     size = number(require(data, "size", where), f"{where}.size", 0.0, side)
     if size <= 0.0 or x0 < 0.0 or y0 < 0.0 or x0 + size > side + 1e-9 or y0 + size > side + 1e-9:
-        raise WorldError(f"{where}: square at ({x0}, {y0}) of size {size} does not lie inside the {side} m arena")
+        raise WorldError(f"{where}: square at ({x0}, {y0}) of size {size} does not lie inside the {side} m arena",
+                         f"{where}: does not lie inside the arena")
     return (x0, y0, x0 + size, y0 + size)
 
 
@@ -83,20 +84,30 @@ def world_from_dict(data: Any, source: str = "<world>") -> World:
     except WorldError:
         raise
     except ModelError as error:
-        raise WorldError(str(error)) from None
+        raise WorldError(str(error), error.public) from None
+
+
+def _overlap(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> bool:
+    """Whether two boxes (x_min, y_min, x_max, y_max) share area (touching edges do not)."""
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 
 def _world_from_dict(data: Any, source: str) -> World:
     data = mapping(data, source)
     name = require(data, "name", source)
     if not isinstance(name, str) or not name:
-        raise WorldError(f"{source}: name: expected a non-empty string, got {name!r}")
+        raise WorldError(f"{source}: name: expected a non-empty string, got {name!r}",
+                         f"{source}: name: expected a non-empty string")
     side = number(require(data, "arena_side", source), f"{source}: arena_side", 0.5, MAX_ARENA_SIDE)
     robots = require(data, "robots", source)
     if isinstance(robots, bool) or not isinstance(robots, int) or not 1 <= robots <= MAX_WORLD_ROBOTS:
-        raise WorldError(f"{source}: robots: expected an integer in [1, {MAX_WORLD_ROBOTS}], got {robots!r}")
+        raise WorldError(f"{source}: robots: expected an integer in [1, {MAX_WORLD_ROBOTS}], got {robots!r}",
+                         f"{source}: robots: expected an integer in [1, {MAX_WORLD_ROBOTS}]")
     start = _area(require(data, "start_area", source), f"{source}: start_area", side)
     goal = _area(require(data, "goal_area", source), f"{source}: goal_area", side)
+    if _overlap(start, goal):
+        raise WorldError(f"{source}: goal_area overlaps start_area: a trial would end before it starts "
+                         "(the goal area must lie apart from the start area)")
 
     cylinders = []
     for index, item in enumerate(_optional_list(data, "cylinders", source)):
@@ -106,9 +117,11 @@ def _world_from_dict(data: Any, source: str) -> World:
         y = number(require(item, "y", where), f"{where}.y")
         radius = number(require(item, "radius", where), f"{where}.radius", 0.01, side / 2)
         if x - radius < 0.0 or y - radius < 0.0 or x + radius > side or y + radius > side:
-            raise WorldError(f"{where}: cylinder at ({x}, {y}) with radius {radius} is outside the {side} m arena")
+            raise WorldError(f"{where}: cylinder at ({x}, {y}) with radius {radius} is outside the {side} m arena",
+                             f"{where}: outside the arena")
         if _circle_hits_box(x, y, radius, start):
-            raise WorldError(f"{where}: cylinder at ({x}, {y}) overlaps the start area")
+            raise WorldError(f"{where}: cylinder at ({x}, {y}) overlaps the start area",
+                             f"{where}: overlaps the start area")
         cylinders.append((x, y, radius))
 
     segments = []
@@ -120,7 +133,8 @@ def _world_from_dict(data: Any, source: str) -> World:
         thickness = number(require(item, "thickness", where), f"{where}.thickness", 0.001, 1.0)
         for px, py in ((x1, y1), (x2, y2)):
             if not (0.0 <= px <= side and 0.0 <= py <= side):
-                raise WorldError(f"{where}: end point ({px}, {py}) is outside the {side} m arena")
+                raise WorldError(f"{where}: end point ({px}, {py}) is outside the {side} m arena",
+                                 f"{where}: an end point is outside the arena")
         if math.hypot(x2 - x1, y2 - y1) < 1e-6:
             raise WorldError(f"{where}: start and end coincide")
         segments.append((x1, y1, x2, y2, thickness / 2))
@@ -153,7 +167,7 @@ def load_world(name_or_path: str | World) -> World:
         path = resolve_data_file(str(name_or_path), "world", folder, list_worlds())
         data = read_yaml(path)
     except ModelError as error:
-        raise WorldError(str(error)) from None
+        raise WorldError(str(error), error.public) from None
     return world_from_dict(data, source=str(path.name if path.parent == folder else path))
 
 
