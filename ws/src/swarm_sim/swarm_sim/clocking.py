@@ -3,11 +3,12 @@
 Lockstep: after publishing a cycle's inputs wait until every working robot has answered with a
 command stamped for that cycle, then step. A robot still silent ``resend_after`` wall seconds after
 the inputs went out gets its inputs again (and again every ``resend_after``); one still silent
-``watchdog_timeout`` s after the cycle's first answer is stopped for good (reported in the next
-``SimCycle.stopped``) and the cycle steps. The watchdog counts from the first answer, not from the
-publication: until some robot answered, the cycle's sensing may not have reached anyone yet (the
-tracker senses from camera frames and may be slow, above all at a trial's first frame), and a cycle
-nobody answers is a dead graph, which the trial manager aborts (its ``sim_timeout``). A command
+``watchdog_timeout`` s after is stopped for good (reported in the next ``SimCycle.stopped``) and the
+cycle steps. With sensing ``sim`` the watchdog counts from the publication (this node delivered the
+sensing); with sensing ``tracker`` from the cycle's first answer: until some robot answered, the
+tracker may not have delivered the frame's sensing yet (it senses from camera frames and may be
+slow, above all at a trial's first frame), and a cycle nobody answers is left to the trial
+manager (its ``sim_timeout``). A command
 stamped for the awaited cycle that comes before the cycle's go (the tracker senses from the frame of
 the step's poses and may be quicker than the go reaches this node) is kept and counts as the answer.
 
@@ -35,6 +36,7 @@ class Simulator(Protocol):
 
     n: int  # robots
     sim_ns: int  # simulated time (ns) of the current cycle
+    sensing_source: str  # who delivers the robots' sensing: sim (this node) or tracker
     cycle: int  # current cycle of the trial
     trial_start_ns: int  # simulated time (ns) of the trial's first cycle
     waiting_go: bool  # the node waits for the trial manager's /sim/go
@@ -61,7 +63,7 @@ class Lockstep:
         self.published_at = 0.0  # perf_counter (s) of the current cycle's input publication
         self.resends = 0  # times the current cycle's late inputs were re-sent
         self.early: dict[int, np.ndarray] = {}  # answers stamped for the awaited cycle, come before its go
-        self.first_answer: float | None = None  # perf_counter (s) of the awaited cycle's first answer
+        self.first_answer: float | None = None  # perf_counter (s) the watchdog counts from (None: not yet)
 
     @staticmethod
     def timer_period(dt: float, resend_after: float, time_scale: float) -> float:
@@ -82,7 +84,8 @@ class Lockstep:
         sim = self.sim
         self.published_at = published_at
         self.resends = 0
-        self.first_answer = published_at if self.early else None
+        delivered = self.early or self.sim.sensing_source == "sim"
+        self.first_answer = published_at if delivered else None  # the watchdog counts from here
         self.pending = {i for i in range(sim.n) if not sim.failed[i]}
         for robot, wheels in self.early.items():
             if robot in self.pending:

@@ -49,6 +49,11 @@ class RobotContact:
         """Stop watching (the trial is over)."""
         self.trial = 0
 
+    def silent(self, seconds: float) -> list[int]:
+        """Return the robots whose LD node sent no status in the last ``seconds`` wall s (or never)."""
+        now = time.monotonic()
+        return [k for k, heard in enumerate(self.heard) if heard < 0 or now - heard > seconds]
+
     def due(self, failed: list[bool], node: Node) -> list[tuple[int, str]]:
         """Return (robot, cause) for each robot not ``failed`` to fail now (``node``'s ``contact_timeout``, 0 = off)."""
         if not self.trial:

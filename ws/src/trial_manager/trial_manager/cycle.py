@@ -278,8 +278,9 @@ class CycleDriver:
         limit = float(self.node.get_parameter("sim_timeout").value)
         if time.perf_counter() - self.last_frame > limit:
             where = f"cycle {self.book.step}" if self.zero_ns >= 0 else "before cycle 0"
-            warning = self.source.warning
+            warning, silent = self.source.warning, self.contact.silent(limit)
             note = f"; latest diagnostics warning: {warning}" if warning else ""
+            note += f"; no status for {limit:g} s from the LD nodes of robots {silent}" if silent else ""
             self.done.set_result(f"no poses on {ROBOT_POSES} for {limit:g} s ({where}): the simulator, the tracker "
                                  f"or the camera stopped{note}")
 
