@@ -50,7 +50,7 @@ from flocking_ros.trial_tag import MAX_STAMP_SKEW
 from .announce import TrialAnnouncer, new_trial_id
 from .cycle import CycleDriver
 from .errors import TrialError
-from .goal import spec_from_goal, with_failure_rate
+from .goal import allowed_world, spec_from_goal, with_failure_rate
 from .goal_server import GoalServer
 from .interrupted import default_state_dir
 from .ld_params import LdNodeParameters
@@ -60,6 +60,7 @@ from .recorder import TrialRecorder
 from .start import make_driver, to_start
 from .truth import TRUTH_KEYS, tracking_json
 from .waiting import SteadyWait
+from .warm import warm_kernels
 
 RECORD_DRAIN = 0.3  # s (wall) to wait after a trial for its last commands and poses to reach the recorder
 HEARTBEAT_PERIOD = 0.25  # s (wall) between two heartbeat checks (status at least every cycle.HEARTBEAT s)
@@ -75,6 +76,7 @@ class TrialManager(Node):
         self.dt = float(self.get_parameter("dt").value)
         self.wait = SteadyWait(self)
         robots = self._graph_robots(self.get_parameter("world").value)
+        warm_kernels(self, robots)  # numba compiles or loads the trial's kernels now, not in a callback
         self.cycles = CycleDriver(self, self.dt, self.wait, robots)
         self.announcer = TrialAnnouncer(self)
         self.ledger = TrialLedger(self, self.get_parameter("record_dir").value, self.get_parameter("state_dir").value)
@@ -134,32 +136,33 @@ class TrialManager(Node):
 
     # ------------------------------------------------------------------ goals and services
     def _on_goal(self, goal: RunTrial.Goal) -> str:
-        """Why ``goal`` is rejected ("" = accepted: the trial manager is busy until it ends)."""
-        if self.busy:
-            return "a trial is already running"
+        """Why ``goal`` is rejected: its fault, else a running trial ("" = accepted: busy until it ends)."""
         try:
             spec_from_goal(goal, self.get_parameter("world").value, self.robot_count, self.worlds_dir)
         except (ValueError, OSError) as error:
             return str(error)
+        if self.busy:
+            return "a trial is already running"
         self.busy = True
         return ""
 
     async def _on_reposition(self, request: Reposition.Request, response: Reposition.Response) -> Reposition.Response:
-        if self.busy:
-            response.success = False
-            response.message = "a trial is running: reposition refused"
-            return response
-        if not await self.wait.service_ready(self.sim_reposition):
-            response.success = False
-            response.message = "the simulator's /swarm_sim/reposition service is not available"
-            return response
+        response.success = False
         try:
-            answer = (await self.wait.call([self.sim_reposition], request, timeout=10.0))[0]
-        except TimeoutError as error:
-            response.success = False
-            response.message = f"the simulator does not answer: {error}"
+            request.world = allowed_world(request.world, self.worlds_dir)[0] if request.world else ""
+        except ValueError as error:
+            response.message = str(error)
             return response
-        response.success, response.message, response.poses = answer.success, answer.message, answer.poses
+        if self.busy:
+            response.message = "a trial is running: reposition refused"
+        elif not await self.wait.service_ready(self.sim_reposition):
+            response.message = "the simulator's /swarm_sim/reposition service is not available"
+        else:
+            try:
+                answer = (await self.wait.call([self.sim_reposition], request, timeout=10.0))[0]
+                response.success, response.message, response.poses = answer.success, answer.message, answer.poses
+            except TimeoutError as error:
+                response.message = f"the simulator does not answer: {error}"
         return response
 
     def _on_inject(self, request: InjectFailure.Request, response: InjectFailure.Response) -> InjectFailure.Response:
