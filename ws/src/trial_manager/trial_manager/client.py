@@ -10,6 +10,8 @@
         client.set_failure_rate(0.02)                   # of the running trial
 
 Each call waits for its server, sends, and blocks (bounded by ``timeout``) until the answer comes.
+A goal is sent again (same goal id) while unanswered, and a rejection carries its own reason
+(``trial_manager.goal_sender``): every goal gets an answer, also just after a trial manager restart.
 ``run_trial`` raises ``GraphLost`` when no ``/trial/status`` (sent >= 1/s) nor feedback came for ``lost_after``
 s; a lost simulator makes the manager abort (its ``sim_timeout``): ``TrialRejected`` with the reason.
 """
@@ -23,7 +25,6 @@ import numpy as np
 import rclpy
 from action_msgs.msg import GoalStatus
 from rcl_interfaces.srv import SetParameters
-from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -32,7 +33,6 @@ from std_msgs.msg import String
 
 from flocking_core.ld.params import PARAM_NAMES, LDParams, ParameterError, validate_value
 from flocking_interfaces.action import RunTrial
-from flocking_interfaces.msg import TrialStatus
 from flocking_interfaces.srv import InjectFailure, Reposition, SetFailureRate
 from flocking_ros.adapter import (
     CLIENT,
@@ -43,6 +43,7 @@ from flocking_ros.adapter import (
     poses_from_pose_array,
 )
 
+from .goal_sender import GoalSender
 from .outcome import GraphLost, Reply, TrialOutcome, TrialRejected
 from .robot_watch import RobotWatch
 
@@ -55,35 +56,25 @@ class TrialClient:
     def __init__(self, timeout: float = 30.0, lost_after: float = 5.0) -> None:
         self.timeout = timeout
         self.lost_after = lost_after  # wall s without /trial/status or feedback during a trial: GraphLost
-        self.heard = 0.0  # time.monotonic() of the last /trial/status or feedback
         self.context = Context()
         # No rclpy signal handlers: the calling script keeps its own Ctrl-C (KeyboardInterrupt).
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("trial_client", context=self.context, enable_rosout=False)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.action = ActionClient(self.node, RunTrial, "/run_trial")
+        self.goals = GoalSender(self.node, self.executor)
+        self.action = self.goals.action
         self.reposition_client = self.node.create_client(Reposition, "/reposition")
         self.inject_client = self.node.create_client(InjectFailure, "/inject_failure")
         self.rate_client = self.node.create_client(SetFailureRate, "/set_failure_rate")
         self.param_clients: dict[int, Any] = {}
-        self.rejections: list[tuple[float, str]] = []
-        self.last_rejection = 0
         self.stats: list[str] = []
         self.node.create_subscription(String, "/swarm_sim/stats", self._on_stats, CLIENT)
-        self.node.create_subscription(String, "/trial_manager/rejected", self._on_rejected, CLIENT)
-        self.node.create_subscription(TrialStatus, "/trial/status", lambda _: self._hear(), CLIENT)
         self.watch = RobotWatch(self.node)
 
     # ------------------------------------------------------------------ plumbing
     def _on_stats(self, msg: String) -> None:
         self.stats.append(msg.data)
-
-    def _hear(self) -> None:
-        self.heard = time.monotonic()
-
-    def _on_rejected(self, msg: String) -> None:
-        self.rejections.append((time.monotonic(), msg.data))
 
     def _spin_until(self, future, timeout: float | None) -> Any:
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
@@ -120,8 +111,7 @@ class TrialClient:
     def wait_ready(self, robots: int | None = None, timeout: float | None = None) -> None:
         """Block until the trial manager, a pose source (simulator or tracker) and ``robots`` LD nodes are connected."""
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
-        if not self.action.wait_for_server(timeout_sec=max(0.1, deadline - time.monotonic())):
-            raise TimeoutError("the trial manager's /run_trial action server is not available")
+        self.goals.wait_for_server(max(0.1, deadline - time.monotonic()))
         self._wait_service(self.reposition_client, max(0.1, deadline - time.monotonic()))
         while True:
             ids = self.robots()
@@ -148,19 +138,15 @@ class TrialClient:
             values = params.as_dict() if isinstance(params, LDParams) else dict(LDParams.default().as_dict(), **params)
             goal.use_parameters = True
             fill_params_msg(goal.parameters, values)
-        if not self.action.wait_for_server(timeout_sec=self.timeout):
-            raise TimeoutError("the trial manager's /run_trial action server is not available")
         sent = time.monotonic()
         self.stats.clear()
         def on_feedback(msg: Any) -> None:
-            self._hear()
+            self.goals.hear()
             if feedback:
                 feedback(msg.feedback)
 
-        handle = self._spin_until(self.action.send_goal_async(goal, feedback_callback=on_feedback), None)
-        if not handle.accepted:
-            raise TrialRejected(f"goal rejected: {self._rejection_since(sent)}")
-        answer = self._await_result(handle.get_result_async(), wall_timeout)
+        handle = self.goals.send(goal, self.timeout, on_feedback)
+        answer = self.goals.result(handle, wall_timeout, self.lost_after)
         wall = time.monotonic() - sent
         result = answer.result
         if answer.status != GoalStatus.STATUS_SUCCEEDED:
@@ -177,20 +163,6 @@ class TrialClient:
                             tracking=json.loads(result.tracking) if result.tracking else None,
                             reposition=json.loads(result.reposition) if result.reposition else None)
 
-    def _await_result(self, future: Any, wall_timeout: float) -> Any:
-        """Spin until the trial's result; GraphLost when the manager went silent for ``lost_after`` s."""
-        self.heard = time.monotonic()
-        deadline = self.heard + wall_timeout
-        while not future.done():
-            now = time.monotonic()
-            if now - self.heard > self.lost_after:
-                raise GraphLost(f"the trial manager stopped answering: no /trial/status for {self.lost_after:.1f} s "
-                                "during the trial")
-            if now > deadline:
-                raise TimeoutError(f"the trial did not end within {wall_timeout:g} wall seconds")
-            self.executor.spin_once(timeout_sec=0.1)
-        return future.result()
-
     def robot_status(self, wait: float = 1.5) -> dict[int, dict]:
         """Return the latest RobotStatus of each robot seen (id -> fields), waiting up to ``wait`` s for each."""
         self.watch.watch(self.robots())
@@ -198,18 +170,6 @@ class TrialClient:
         while self.watch.missing() and time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.05)
         return {k: dict(v) for k, v in sorted(self.watch.latest.items())}
-
-    def _rejection_since(self, sent: float, wait: float = 2.0) -> str:
-        """Return the reason of the first rejection not seen before (messages are "<number>: <reason>")."""
-        deadline = time.monotonic() + wait
-        while time.monotonic() < deadline:
-            for _, text in self.rejections:
-                number, _, reason = text.partition(": ")
-                if number.isdigit() and int(number) > self.last_rejection:
-                    self.last_rejection = int(number)
-                    return reason
-            self.executor.spin_once(timeout_sec=0.05)
-        return "no reason received"
 
     def sim_stats(self, wait: float = 3.0) -> dict | None:
         """Return the simulator's figures of the last trial (cycles, command latency percentiles in ms)."""
