@@ -1,4 +1,8 @@
-"""Shared fixtures: a test-unique, host-local ROS 2 environment for tests that start real nodes."""
+"""Shared fixtures: a test-unique, host-local ROS 2 environment for tests that start real nodes.
+
+A session fixture removes stale Fast DDS shared-memory files (``flocking_ros.shm``: those no living
+process holds) before the first test and after the last, so killed test processes leave none behind.
+"""
 from __future__ import annotations
 
 import contextlib
@@ -34,3 +38,16 @@ def isolated_ros_env(offset: int) -> Iterator[None]:
 def ros_env_factory() -> Callable[[int], ContextManager[None]]:
     """Give tests an isolated ROS environment, used as a context manager (see isolated_ros_env)."""
     return isolated_ros_env
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _clean_fast_dds_shm() -> Iterator[None]:
+    """Remove stale Fast DDS files from /dev/shm at the start and the end of the session (never a live one)."""
+    try:
+        from flocking_ros.shm import clean_stale_shm, clean_until_settled
+    except ImportError:  # the workspace is not built: nothing here starts Fast DDS either
+        yield
+        return
+    clean_stale_shm()
+    yield
+    clean_until_settled()  # waits out the files of processes killed in the last seconds

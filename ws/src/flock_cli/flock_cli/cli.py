@@ -19,6 +19,7 @@ from flock_cli import (
     optimize_cli,
     protocol_cli,
     robot_cli,
+    shm_cli,
     study_cli,
     trial_cli,
 )
@@ -33,7 +34,7 @@ from flocking_ros.security import security_refusal
 USER_ERRORS: tuple[type[BaseException], ...] = (ParameterError, WorldError, StoreError, ValueError, OSError)
 # the order ``flock --help`` lists
 COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, robot_cli, containers_cli, protocol_cli, calibrate_cli,
-            study_cli)
+            study_cli, shm_cli)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -23,6 +23,7 @@ from flock_cli.discovery import SERVER_RESTART_DELAY_S
 from flock_cli.graph_config import GraphConfig, manager_worlds, ros_args
 from flock_cli.lab_graph import lab_commands
 from flock_cli.supervisor import RestartPolicy, Supervisor
+from flocking_ros.shm import ShmReport, clean_stale_shm
 
 
 def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
@@ -80,6 +81,7 @@ class Graph:
     def __init__(self, config: GraphConfig, policy: RestartPolicy | None = None) -> None:
         self.config = config
         self.supervisor = Supervisor(policy)
+        self.shm_report: ShmReport | None = None  # what ``start`` cleaned from /dev/shm
 
     @property
     def processes(self) -> dict[str, subprocess.Popen]:
@@ -87,7 +89,11 @@ class Graph:
         return {name: child.proc for name, child in self.supervisor.children.items() if child.proc is not None}
 
     def start(self) -> Graph:
-        """Start every process (stdout and stderr to ``config.log_dir``/<name>.log if set); return self."""
+        """Start every process (stdout and stderr to ``config.log_dir``/<name>.log if set); return self.
+
+        Stale Fast DDS shared-memory files (``flocking_ros.shm``: killed processes' leftovers) go first.
+        """
+        self.shm_report = clean_stale_shm()
         base = dict(os.environ)
         nodes_env = dict(base, **self.config.env)
         ld_env = nodes_env if self.config.ld_env is None else dict(base, **self.config.ld_env)
