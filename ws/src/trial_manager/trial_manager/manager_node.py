@@ -220,6 +220,9 @@ class TrialManager(Node):
     def _abort(self, goal_handle: Any, result: RunTrial.Result, record: dict[str, Any]) -> None:
         """End an accepted goal that could not run to its end: the abort, its bag and its record."""
         result.message = record["message"]
+        nan = math.nan  # an aborted trial has no score: never read as one that scored 0
+        result.t = result.d = result.i = result.cost = result.true_t = result.true_d = result.true_i = nan
+        result.true_cost = nan
         self.get_logger().error(f"trial aborted: {result.message}")
         self.cycles.stop_sim()
         if self.recorder.recording:
