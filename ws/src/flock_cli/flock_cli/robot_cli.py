@@ -133,6 +133,9 @@ def run(args: argparse.Namespace) -> int:
     check_discovery_range(dict(os.environ, **env))
     env.update(lossy_link_env(args.writer_heartbeat))
     os.environ.update(env)  # read by rclpy.init
+    from flocking_ros.shm import clean_stale_shm
+
+    clean_stale_shm()  # Fast DDS segments of killed processes (a robot's node restarted after a crash)
 
     from rclpy.parameter import Parameter
 
