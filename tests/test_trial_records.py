@@ -64,7 +64,12 @@ def _cancel_one(world: str, seed: int, at: float) -> tuple[int, Any]:
         assert client.wait_for_server(timeout_sec=30.0)
         far = threading.Event()
         goal = RunTrial.Goal(world=world, theta=0.0, seed=seed, timeout=300.0)
-        sent = client.send_goal_async(goal, feedback_callback=lambda f: f.feedback.sim_time >= at and far.set())
+
+        def on_feedback(msg: Any) -> None:
+            if msg.feedback.sim_time >= at:
+                far.set()
+
+        sent = client.send_goal_async(goal, feedback_callback=on_feedback)
         executor.spin_until_future_complete(sent, timeout_sec=30.0)
         handle = sent.result()
         assert handle is not None and handle.accepted

@@ -71,8 +71,11 @@ class Senders:
             self.executor.add_node(node)
         self.clients = [ActionClient(node, RunTrial, "/run_trial") for node in self.nodes]
         self.reasons: dict[str, str] = {}
-        self.nodes[0].create_subscription(String, REJECTED, lambda msg: self.reasons.setdefault(
-            *(parse_rejection(msg.data) or ("?", msg.data))), REASONS)
+        self.nodes[0].create_subscription(String, REJECTED, self._on_rejected, REASONS)
+
+    def _on_rejected(self, msg: Any) -> None:
+        goal_id, reason = parse_rejection(msg.data) or ("?", msg.data)
+        self.reasons.setdefault(goal_id, reason)
 
     def spin_until(self, done: Any, timeout: float) -> bool:
         deadline = time.monotonic() + timeout
