@@ -61,7 +61,7 @@ class Senders:
         from std_msgs.msg import String
 
         from flocking_interfaces.action import RunTrial
-        from trial_manager.goal_server import REASONS, REJECTED, parse_rejection
+        from trial_manager.goal_server import REASONS, REJECTED
 
         self.context = Context()
         rclpy.init(context=self.context)
@@ -74,6 +74,8 @@ class Senders:
         self.nodes[0].create_subscription(String, REJECTED, self._on_rejected, REASONS)
 
     def _on_rejected(self, msg: Any) -> None:
+        from trial_manager.goal_server import parse_rejection
+
         goal_id, reason = parse_rejection(msg.data) or ("?", msg.data)
         self.reasons.setdefault(goal_id, reason)
 
