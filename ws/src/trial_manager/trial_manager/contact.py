@@ -28,6 +28,7 @@ class RobotContact:
     def __init__(self, node: Node, robots: int) -> None:
         self.heard = [-1.0] * robots  # time.monotonic() of each robot's latest status (-1: never)
         self.held_in = [0] * robots  # the trial id in which each robot's latest status said held (0: not held)
+        self.states = [""] * robots  # each robot's latest state ('' before its first status)
         self.trial = 0  # the trial being watched (0: none)
         self.since = 0.0  # time.monotonic() when the watch began
         self.reported: set[int] = set()
@@ -39,6 +40,7 @@ class RobotContact:
     def _on_status(self, robot: int, msg: RobotStatus) -> None:
         self.heard[robot] = time.monotonic()
         self.held_in[robot] = int(msg.trial) if msg.state == "held" else 0
+        self.states[robot] = str(msg.state)
 
     def start(self, trial: int) -> None:
         """Watch the robots during ``trial`` (from now)."""
@@ -53,6 +55,17 @@ class RobotContact:
         """Return the robots whose LD node sent no status in the last ``seconds`` wall s (or never)."""
         now = time.monotonic()
         return [k for k, heard in enumerate(self.heard) if heard < 0 or now - heard > seconds]
+
+    def stalled(self, limit: float) -> str:
+        """Why robots may not answer, from their LD nodes: silent for ``limit`` s, or without sensing."""
+        silent = self.silent(limit)
+        stale = [k for k, state in enumerate(self.states) if state == "stale" and k not in silent]
+        notes = [f"no status for {limit:g} s from the LD nodes of robots {silent}"] if silent else []
+        if stale:
+            notes.append(f"the LD nodes of robots {stale} have no sensing (stale): the pose source does not "
+                         "deliver it (the tracker sees none of them?)" if len(stale) == len(self.states) else
+                         f"the LD nodes of robots {stale} have no sensing (stale)")
+        return "; ".join(notes)
 
     def due(self, failed: list[bool], node: Node) -> list[tuple[int, str]]:
         """Return (robot, cause) for each robot not ``failed`` to fail now (``node``'s ``contact_timeout``, 0 = off)."""

@@ -278,9 +278,9 @@ class CycleDriver:
         limit = float(self.node.get_parameter("sim_timeout").value)
         if time.perf_counter() - self.last_frame > limit:
             where = f"cycle {self.book.step}" if self.zero_ns >= 0 else "before cycle 0"
-            warning, silent = self.source.warning, self.contact.silent(limit)
+            warning, stalled = self.source.warning, self.contact.stalled(limit)
             note = f"; latest diagnostics warning: {warning}" if warning else ""
-            note += f"; no status for {limit:g} s from the LD nodes of robots {silent}" if silent else ""
+            note += f"; {stalled}" if stalled else ""
             self.done.set_result(f"no poses on {ROBOT_POSES} for {limit:g} s ({where}): the simulator, the tracker "
                                  f"or the camera stopped{note}")
 
