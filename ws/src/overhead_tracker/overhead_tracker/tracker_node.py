@@ -48,6 +48,7 @@ from flocking_core.vision.detect import make_detector
 from flocking_core.vision.render import MARKER_MODES
 from flocking_core.world.layout import with_robot_count
 from flocking_core.world.sensing import IrCaster
+from flocking_core.world.warm import warm_sensing
 from flocking_interfaces.msg import CycleGo
 from flocking_ros.adapter import (
     CYCLE_GO,
@@ -94,6 +95,7 @@ class TrackerNode(Node):
         self.pipeline = TrackingPipeline(self.n, detector, tracker_config(self), cal.width if cal else 0,
                                          cal.height if cal else 0)
         self.ir = IrCaster(self.world, self.robot)
+        warm_sensing(self.world, self.robot)  # numba compiles or loads the sensing kernels now, not in a callback
         self.stats = TrackerStats(float(value("camera_timeout").value))
         self.cycle = 0  # sensing cycles since the tracks were initialised
         self.trial = 0  # the trial of the latest go (0: none yet, or the sensing gate 'always')

@@ -27,6 +27,7 @@ from flocking_core.ld.robot import load_robot
 from flocking_core.vision.camera import Calibration, CameraModel, save_calibration
 from flocking_core.vision.render import MARKER_MODES, Occlusion, RenderConfig, Renderer
 from flocking_core.world.layout import load_world
+from flocking_core.world.start import start_poses
 from flocking_ros.adapter import (
     FRAMES_RELIABLE,
     QUIET_PUB,
@@ -108,7 +109,10 @@ class CameraNode(Node):
                               motion_blur=float(p["exposure_s"]) > 0.0, fps=float(p["rate"]),
                               drop_probability=float(p["drop_probability"]), occlusion=_occlusion(p["occlusion"]),
                               seed=int(p["seed"]))
-        self.renderer = Renderer(world, load_robot(str(p["robot_model"])), self.camera, config)
+        robot = load_robot(str(p["robot_model"]))
+        self.renderer = Renderer(world, robot, self.camera, config)
+        warm = start_poses(world, robot, 0)  # numba compiles or loads the renderer's kernels now, not in a callback
+        self.renderer.render(warm, np.zeros_like(warm), frame=0)
         if p["calibration_out"]:
             save_calibration(self.calibration, str(p["calibration_out"]))
         self.frame_id = str(p["frame_id"])

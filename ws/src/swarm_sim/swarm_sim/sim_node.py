@@ -39,6 +39,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import String
 
 from flocking_core.physics import BACKENDS, make_backend
+from flocking_core.physics.warm import warm_backend
 from flocking_core.world.geometry import start_poses
 from flocking_core.world.layout import WorldError, load_robot, with_robot_count
 from flocking_interfaces.msg import CycleGo, FailureEvent, SimCycle, WheelSpeeds
@@ -83,6 +84,7 @@ class SimNode(Node):
         self.world = with_robot_count(self.world_arg, self.robot_count)
         self.n = self.world.robots
         self.physics = make_backend(self.backend_name, self.world, self.robot, self.dt)
+        warm_backend(self.backend_name, self.world, self.robot, self.dt)  # numba now, not in a callback
         self.sensing_source = check_sensing(str(value("sensing").value))
         self.continuous = self.sensing_source == "tracker" and self.mode == "realtime"
         self._create_io()

@@ -8,10 +8,13 @@ directly, on ``/robot_<k>/cmd_wheels`` (WheelSpeeds, stamped with the frame it a
 following, docking, timeout, its report). Time is the frames' stamps (s). It ends with zero commands
 to every robot. It needs a pose source between trials that keeps seeing a moving world: the tracker
 on a lab floor or on the simulator in real time (``sensing`` tracker); a graph without one gets a
-clear error after ``sim_timeout`` wall seconds without frames.
+clear error after ``sim_timeout`` wall seconds without frames. The planning grid and the plan are made in
+worker threads (``waiting.in_thread``; the planner's kernels are compiled before the node reports ready,
+``trial_manager.warm``), so no callback waits for them.
 """
 from __future__ import annotations
 
+import concurrent.futures
 import time
 from typing import Any
 
@@ -29,7 +32,7 @@ from flocking_ros.adapter import QUIET_PUB, RELIABLE, ROBOT_POSES, to_stamp
 
 from .cycle import CycleDriver
 from .errors import TrialError
-from .waiting import SteadyWait
+from .waiting import SteadyWait, in_thread
 
 NO_PLAN = "no plan to the start poses"
 
@@ -45,6 +48,7 @@ class DriveToStart:
                                            event_callbacks=QUIET_PUB) for k in range(n)]
         self.repositioner: Repositioner | None = None
         self.targets: np.ndarray | None = None  # start poses still to plan for (None once planned)
+        self.planning: concurrent.futures.Future[None] | None = None  # the plan being made in a worker thread
         self.world_side = 0.0  # m: the arena of the drive
         self.finished: Future | None = None
         self.last_frame = 0.0  # time.perf_counter() of the last frame during a drive
@@ -64,7 +68,7 @@ class DriveToStart:
             pub.publish(msg)
 
     def _on_frame(self, stamp: int, frame: np.ndarray) -> None:
-        """One frame during a drive: start the plan at the first one where every robot is seen, then follow it."""
+        """One frame during a drive: plan from the first one where every robot is seen, then follow the plan."""
         rep, finished = self.repositioner, self.finished
         if rep is None or finished is None or finished.done():
             return
@@ -73,18 +77,35 @@ class DriveToStart:
             return
         self.last_frame, self.last_stamp = time.perf_counter(), stamp
         t = stamp / 1e9
-        if self.targets is not None:
-            if not np.all(np.isfinite(poses)):
-                return  # wait for a frame that sees everybody (bounded by the source watchdog)
-            try:
-                rep.start(poses, self.targets, t)
-            except RepositionError as error:
-                finished.set_result(f"{NO_PLAN}: {error}")
-                return
-            self.targets = None
+        if not self._planned(rep, finished, poses, t):
+            return
         self._send(rep.step(t, poses), stamp)
         if rep.done:
             finished.set_result("")
+
+    def _planned(self, rep: Repositioner, finished: Future, poses: np.ndarray, t: float) -> bool:
+        """Whether the plan is made: it is started in a worker thread at a frame that sees every robot.
+
+        Planning takes from a tenth of a second to seconds (numba, ``nogil``): the executor goes on meanwhile
+        (heartbeats, status, the watchdogs), frames keep coming and the robots stand still until it is done.
+        """
+        if self.targets is None:
+            return True
+        if self.planning is None:
+            if np.all(np.isfinite(poses)):  # else wait for a frame that sees everybody (bounded by the watchdog)
+                self.planning = in_thread(rep.start, poses, self.targets, t)
+            return False
+        if not self.planning.done():
+            return False
+        planning, self.planning = self.planning, None
+        error = planning.exception()
+        if isinstance(error, RepositionError):
+            finished.set_result(f"{NO_PLAN}: {error}")
+            return False
+        if error is not None:
+            raise error
+        self.targets = None
+        return True
 
     async def run(self, world: World, targets: np.ndarray, config: RepositionConfig) -> dict[str, Any]:
         """Drive every robot to ``targets`` (n, 3); the report as a dict. TrialError when they did not get there.
@@ -106,9 +127,10 @@ class DriveToStart:
 
     async def _drive(self, world: World, targets: np.ndarray, config: RepositionConfig) -> tuple[str, dict[str, Any]]:
         """One drive to ``targets``: ("" or why it stopped early, the repositioner's report)."""
-        self.repositioner = Repositioner(world, self.robot, config)
+        self.repositioner = await self.wait.result(in_thread(Repositioner, world, self.robot, config))  # the grid
         self.world_side = world.arena_side
         self.targets = np.asarray(targets, dtype=np.float64)
+        self.planning = None
         self.finished = Future()
         self.last_frame = time.perf_counter()
         self.cycles.listeners.append(self._on_frame)

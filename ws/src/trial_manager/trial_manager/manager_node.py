@@ -253,7 +253,7 @@ class TrialManager(Node):
         canceled = goal_handle.is_cancel_requested
         result.message = "; ".join((["canceled"] if canceled else []) + self.cycles.source.notes()
                                    + self.cycles.failures.notes() + self.cycles.contact.notes)
-        truth, tracking = self.cycles.truth.result(), self.cycles.truth.tracking()
+        truth, tracking = self.cycles.truth.result(), await self.cycles.truth.tracking_in_thread(self.wait)
         result.pose_source, result.reposition = self._pose_source(), json.dumps(reposition)
         result.true_t, result.true_d, result.true_i, result.true_cost = (truth[k] for k in TRUTH_KEYS)
         result.tracking = tracking_json(tracking)

@@ -24,6 +24,8 @@ from flocking_core.vision.metrics import TrackingScorer
 from flocking_core.vision.track import LOST, TRACKED, TrackFrame
 from flocking_ros.adapter import QUIET_SUB, RELIABLE, poses_from_pose_array, stamp_ns
 
+from .waiting import SteadyWait, in_thread
+
 KEEP = 64  # /sim/poses messages kept to match frames against
 TRUTH_KEYS = ("true_t", "true_d", "true_i", "true_cost")
 
@@ -130,23 +132,38 @@ class GroundTruth:
 
     def tracking(self) -> dict[str, Any] | None:
         """Return the tracking scores of the scored frames against the truth (None without ground truth)."""
+        frames = self.frames_to_score()
+        return None if frames is None else score_frames(*frames)
+
+    async def tracking_in_thread(self, wait: SteadyWait) -> dict[str, Any] | None:
+        """``tracking``, scored in a worker thread (motmetrics takes ~0.7 ms a frame: seconds for a long trial)."""
+        frames = self.frames_to_score()
+        return None if frames is None else await wait.result(in_thread(score_frames, *frames))
+
+    def frames_to_score(self) -> tuple[list[tuple[np.ndarray, np.ndarray]], int, bool] | None:
+        """Return the (scored, true) frames, the cycles without truth and whether all were the truth (or None)."""
         self._drain(force=True)
         if self.book is None or not self.frames:
             return None
-        n = self.frames[0][1].shape[0]
-        if self.identical:  # scored from ground truth: nothing to score (and motmetrics costs ~0.7 ms a frame)
-            return {"frames": len(self.frames), "position_rmse_mm": 0.0, "heading_rmse_deg": 0.0, "id_switches": 0,
-                    "mota": 1.0, "idf1": 1.0, "tracks_lost": 0, "lost_track_frames": 0, "coasting_track_frames": 0,
-                    "extra_detections": 0, "swapped_track_frames": 0, "frames_without_truth": self.missing,
-                    "identical_to_truth": True}
-        scorer = TrackingScorer(n)
-        for scored, truth in self.frames:
-            seen = np.all(np.isfinite(scored), axis=1)
-            state = np.where(seen, TRACKED, LOST).astype(np.int64)
-            scorer.add(truth, TrackFrame(0.0, scored, state, np.zeros(n), np.zeros(n, dtype=np.int64), 0))
-        score = scorer.score().as_dict()
-        score.update(frames_without_truth=self.missing, identical_to_truth=False)
-        return score
+        return list(self.frames), self.missing, self.identical
+
+
+def score_frames(frames: list[tuple[np.ndarray, np.ndarray]], missing: int, identical: bool) -> dict[str, Any]:
+    """Score tracked frames (scored poses, NaN = not seen; true poses) as ``GroundTruth.tracking`` returns them."""
+    n = frames[0][1].shape[0]
+    if identical:  # scored from ground truth: nothing to score (and motmetrics costs ~0.7 ms a frame)
+        return {"frames": len(frames), "position_rmse_mm": 0.0, "heading_rmse_deg": 0.0, "id_switches": 0,
+                "mota": 1.0, "idf1": 1.0, "tracks_lost": 0, "lost_track_frames": 0, "coasting_track_frames": 0,
+                "extra_detections": 0, "swapped_track_frames": 0, "frames_without_truth": missing,
+                "identical_to_truth": True}
+    scorer = TrackingScorer(n)
+    for scored, truth in frames:
+        seen = np.all(np.isfinite(scored), axis=1)
+        state = np.where(seen, TRACKED, LOST).astype(np.int64)
+        scorer.add(truth, TrackFrame(0.0, scored, state, np.zeros(n), np.zeros(n, dtype=np.int64), 0))
+    score = scorer.score().as_dict()
+    score.update(frames_without_truth=missing, identical_to_truth=False)
+    return score
 
 
 def tracking_json(score: dict[str, Any] | None) -> str:

@@ -2,17 +2,44 @@
 
 The trial manager follows simulated time (``use_sim_time``), which stands still while it waits for
 the simulator; discovery, the watchdog and the recorder's drain are measured in wall seconds.
+Long work (planning a drive) runs in a worker thread (``in_thread``) that a callback awaits
+(``SteadyWait.result``) or polls, so that no callback blocks the executor for it.
 """
 from __future__ import annotations
 
+import concurrent.futures
+import threading
 import time
-from typing import Any, Callable
+from typing import Any, Callable, TypeVar
 
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 from rclpy.timer import Timer
+
+T = TypeVar("T")
+POLL = 0.02  # s (wall) between two looks at a worker thread's result
+
+
+def in_thread(function: Callable[..., T], *args: Any) -> concurrent.futures.Future[T]:
+    """Start ``function(*args)`` in a daemon thread; its result (or exception) in the returned future.
+
+    Python code in the thread shares the GIL with the executor (which gets it back every few ms); a numba
+    kernel it calls must be ``nogil`` and compiled already, or it holds the executor for its whole run.
+    """
+    future: concurrent.futures.Future[T] = concurrent.futures.Future()
+
+    def run() -> None:
+        if not future.set_running_or_notify_cancel():
+            return
+        try:
+            future.set_result(function(*args))
+        except BaseException as error:  # handed to whoever awaits the future
+            future.set_exception(error)
+
+    threading.Thread(target=run, name=getattr(function, "__name__", "worker"), daemon=True).start()
+    return future
 
 
 class SteadyWait:
@@ -36,6 +63,12 @@ class SteadyWait:
             await future
         finally:
             self.node.destroy_timer(timer)
+
+    async def result(self, future: concurrent.futures.Future[T]) -> T:
+        """Yield to the executor until a worker thread's ``future`` is done; its result (or its exception)."""
+        while not future.done():
+            await self.sleep(POLL)
+        return future.result()
 
     async def service_ready(self, client: Any, timeout: float = 10.0) -> bool:
         """Whether a service answers, waiting up to ``timeout`` wall seconds for discovery."""

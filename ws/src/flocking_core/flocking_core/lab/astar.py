@@ -29,7 +29,7 @@ def _near(x: float, y: float, px: float, py: float) -> bool:
     return (x - px) * (x - px) + (y - py) * (y - py) < NEAR * NEAR
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def tick_ok(p0x: float, p0y: float, p1x: float, p1y: float, t: int, occ: np.ndarray, ends: np.ndarray,
             s_move: float, s_static: float, hard_min: float) -> bool:
     """Tell whether moving p0 -> p1 over tick t -> t + 1 keeps its distance from every occupant.
@@ -64,7 +64,7 @@ def tick_ok(p0x: float, p0y: float, p1x: float, p1y: float, t: int, occ: np.ndar
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _move_ok(pos: np.ndarray, u: int, v: int, k: int, t: int, occ: np.ndarray, ends: np.ndarray,
              s_move: float, s_static: float, hard_min: float) -> bool:
     """Tell whether the k-tick move u -> v starting at tick t is valid at every tick."""
@@ -80,7 +80,7 @@ def _move_ok(pos: np.ndarray, u: int, v: int, k: int, t: int, occ: np.ndarray, e
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _rest_suffix(pos: np.ndarray, goal: int, ends: np.ndarray, occ: np.ndarray, s_move: float, s_static: float,
                  hard_min: float, t_max: int) -> np.ndarray:
     """suffix[t]: resting at the target is valid from tick t to the horizon."""
@@ -94,7 +94,7 @@ def _rest_suffix(pos: np.ndarray, goal: int, ends: np.ndarray, occ: np.ndarray, 
     return suffix
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def space_time_astar(indptr: np.ndarray, dst: np.ndarray, ticks: np.ndarray, pos: np.ndarray, h: np.ndarray,
                      start: int, goal: int, occ: np.ndarray, s_move: float, s_static: float, hard_min: float,
                      t_max: int, max_expansions: int) -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,7 @@ MAX_SPAN = 48  # ticks: the longest stretch replaced at once
 SAMPLE = 0.02  # m between clearance samples along a shortcut
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def point_clearance(x: float, y: float, side: float, cylinders: np.ndarray, boxes: np.ndarray) -> float:
     """Distance (m) from (x, y) to the nearest wall, cylinder or box; negative inside one."""
     best = min(min(x, y), min(side - x, side - y))
@@ -35,7 +35,7 @@ def point_clearance(x: float, y: float, side: float, cylinders: np.ndarray, boxe
     return best
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _line_clear(ax: float, ay: float, bx: float, by: float, need: float, side: float, cylinders: np.ndarray,
                 boxes: np.ndarray) -> bool:
     """Tell whether every sample of the segment a -> b keeps ``need`` m from the obstacles."""
@@ -47,7 +47,7 @@ def _line_clear(ax: float, ay: float, bx: float, by: float, need: float, side: f
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _shortcut_ok(path: np.ndarray, a: int, b: int, occ: np.ndarray, ends: np.ndarray, s_move: float,
                  s_static: float, hard_min: float) -> bool:
     """Tell whether the straight, uniform replacement of path[a..b] passes the conflict check at every tick."""
@@ -63,7 +63,7 @@ def _shortcut_ok(path: np.ndarray, a: int, b: int, occ: np.ndarray, ends: np.nda
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def shortcut_path(path: np.ndarray, end: int, occ: np.ndarray, s_move: float, s_static: float, hard_min: float,
                   transit: float, side: float, cylinders: np.ndarray, boxes: np.ndarray) -> None:
     """Shortcut ``path`` (T + 1, 2) in place up to tick ``end`` against occupants ``occ`` (m, T + 1, 2).

@@ -94,3 +94,15 @@ class TrialBook:
         score_trial(self.step, self.dt, self.spread_sum, self.path, self.entered, self.goal_count,
                     self.task.weights.as_array(), int(self.failed.sum()), row)
         return trial_result(row, self.fail_step, self.goal_step, self.path, self.dt)
+
+
+def warm_book(world: World, poses: np.ndarray, dt: float) -> None:
+    """Run one cycle of a scratch book from ``poses`` (n, 3) and score it: numba compiles or loads the rules now.
+
+    A node keeping books (the trial manager) calls it before it reports ready (see ``flocking_core.world.warm``).
+    """
+    book = TrialBook(world, TrialSpec(seed=0, theta=0.5, timeout=1.0), dt)
+    book.mark_start(poses)
+    book.begin_cycle(poses)
+    book.end_cycle(poses, poses)
+    book.result()
