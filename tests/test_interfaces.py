@@ -65,14 +65,14 @@ def test_message_fields():
 
     assert _fields(msg.RangeBearingArray) == {
         "header": "std_msgs/Header", "range": "sequence<double>", "bearing": "sequence<double>",
-        "cycle": "uint32", "bearing_x": "sequence<double>", "bearing_y": "sequence<double>"}
+        "cycle": "uint32", "bearing_x": "sequence<double>", "bearing_y": "sequence<double>", "trial": "uint32"}
     assert _fields(msg.GoalBearing) == {"header": "std_msgs/Header", "bearing": "double",
-                                        "has_vector": "boolean", "x": "double", "y": "double"}
+                                        "has_vector": "boolean", "x": "double", "y": "double", "trial": "uint32"}
     assert _fields(msg.WheelSpeeds) == {
         "header": "std_msgs/Header", "left": "double", "right": "double"}
     assert _fields(msg.IrReadings) == {
         "header": "std_msgs/Header", "range": "sequence<double>", "angle": "sequence<double>",
-        "min_range": "double", "max_range": "double"}
+        "min_range": "double", "max_range": "double", "trial": "uint32"}
     assert _fields(msg.LdParameters) == {
         k: "double" for k in ("v", "n", "c", "m", "k0", "k1", "k2", "p")}
     assert _fields(msg.RobotOutcome) == {
@@ -82,13 +82,22 @@ def test_message_fields():
     assert _fields(msg.SimCycle) == {
         "header": "std_msgs/Header", "cycle": "uint32", "x": "sequence<double>", "y": "sequence<double>",
         "heading": "sequence<double>", "stopped": "sequence<uint32>", "left": "sequence<double>",
-        "right": "sequence<double>", "clamped_commands": "sequence<uint32>", "rejected_commands": "sequence<uint32>"}
+        "right": "sequence<double>", "clamped_commands": "sequence<uint32>", "rejected_commands": "sequence<uint32>",
+        "trial": "uint32"}
     assert _fields(msg.RobotStatus) == {
         "header": "std_msgs/Header", "robot_id": "uint32", "state": "string", "sensing_age": "double",
         "cycles_received": "uint32", "cycles_missed": "uint32", "commands_sent": "uint32",
-        "commands_clamped": "uint32", "inputs_refused": "uint32", "stale_stops": "uint32"}
+        "commands_clamped": "uint32", "inputs_refused": "uint32", "stale_stops": "uint32", "trial": "uint32",
+        "inputs_foreign": "uint32"}
     assert _fields(msg.FailureEvent) == {
-        "header": "std_msgs/Header", "robot_id": "uint32", "cause": "string"}
+        "header": "std_msgs/Header", "robot_id": "uint32", "cause": "string", "trial": "uint32"}
+    assert _fields(msg.Odometry2D) == {
+        "header": "std_msgs/Header", "x": "double", "y": "double", "heading": "double", "trial": "uint32"}
+    assert _fields(msg.CycleGo) == {
+        "header": "std_msgs/Header", "cycle": "uint32", "failed": "sequence<uint32>", "stop": "boolean",
+        "trial": "uint32"}
+    assert _fields(msg.TrialState) == {
+        "header": "std_msgs/Header", "trial": "uint32", "running": "boolean", "world": "string", "seed": "int64"}
     assert _fields(msg.TrialStatus) == {
         "header": "std_msgs/Header", "sim_time": "double", "robots_in_goal": "uint32",
         "failures": "uint32", "working": "uint32", "running": "boolean"}
@@ -110,7 +119,7 @@ def test_action_and_service_fields():
     assert _fields(RunTrial.Feedback) == {
         "sim_time": "double", "robots_in_goal": "uint32", "failures": "uint32",
         "working": "uint32"}
-    assert _fields(Reposition.Request) == {"seed": "int64", "world": "string"}
+    assert _fields(Reposition.Request) == {"seed": "int64", "world": "string", "trial": "uint32"}
     assert _fields(Reposition.Response) == {
         "success": "boolean", "message": "string", "poses": "geometry_msgs/PoseArray"}
     assert _fields(InjectFailure.Request) == {"robot_id": "uint32"}
