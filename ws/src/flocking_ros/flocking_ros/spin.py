@@ -8,6 +8,7 @@ import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from flocking_ros.budget import TimedExecutor, budget_from_env, process_times, time_callbacks
 from flocking_ros.health import health_from_env
 from flocking_ros.security import refuse_security
 
@@ -15,27 +16,47 @@ EXECUTORS = ("single", "events")
 
 
 def make_executor(kind: str = "single") -> Executor:
-    """One executor for every node of the process: ``single`` (rclpy's) or ``events`` (C++, faster)."""
+    """One executor for every node of the process: ``single`` (rclpy's) or ``events`` (C++, faster).
+
+    With ``FLOCK_CALLBACK_BUDGET`` set (``flocking_ros.budget``) ``single`` is a ``TimedExecutor``.
+    """
     if kind == "events":
         from rclpy.experimental.events_executor import EventsExecutor
 
         return EventsExecutor()
     if kind == "single":
-        return SingleThreadedExecutor()
+        budget = budget_from_env()
+        return TimedExecutor(budget) if budget else SingleThreadedExecutor()
     raise ValueError(f"unknown executor '{kind}' (known: {', '.join(EXECUTORS)})")
+
+
+def add_nodes(executor: Executor, nodes: Sequence[Node]) -> None:
+    """Add ``nodes`` to ``executor``; with a callback budget and an executor that does not time, time them."""
+    for node in nodes:
+        executor.add_node(node)
+    budget = budget_from_env()
+    if budget and not isinstance(executor, TimedExecutor):
+        time_callbacks(nodes, process_times(budget))
+
+
+def report_callbacks() -> None:
+    """With a callback budget: log the process's longest callback (call it once, at exit)."""
+    budget = budget_from_env()
+    if budget:
+        process_times(budget).report()
 
 
 def spin_nodes(nodes: Sequence[Node], executor: Executor | None = None) -> int:
     """Spin ``nodes`` on one executor (default single-threaded) until interrupted; returns exit status 0."""
-    executor = executor or SingleThreadedExecutor()
-    for node in nodes:
-        executor.add_node(node)
+    executor = executor or make_executor()
+    add_nodes(executor, nodes)
     health_from_env(nodes)  # a container's healthcheck evidence (FLOCK_HEALTH_FILE)
     try:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        report_callbacks()
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()

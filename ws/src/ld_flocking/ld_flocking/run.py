@@ -25,7 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from flocking_ros.health import health_from_env
 from flocking_ros.security import refuse_security
-from flocking_ros.spin import make_executor
+from flocking_ros.spin import add_nodes, make_executor, report_callbacks
 
 from .safety import WATCH_PERIOD
 
@@ -93,8 +93,7 @@ def run_robots(program: str, ids: Sequence[int], make_node: Callable[[int], Any]
             return 2
         share_watch(nodes)
         spinner = make_executor(executor)
-        for node in nodes:
-            spinner.add_node(node)
+        add_nodes(spinner, nodes)
         health_from_env(nodes)  # a container's healthcheck evidence (FLOCK_HEALTH_FILE)
         try:
             while not signals.received and rclpy.ok():
@@ -103,6 +102,7 @@ def run_robots(program: str, ids: Sequence[int], make_node: Callable[[int], Any]
             pass
         why = f"stopped by {signals.received}" if signals.received else "shutting down"
         stop_nodes(nodes, why)
+        report_callbacks()
         return 0
     finally:
         for node in nodes:
