@@ -7,6 +7,8 @@
 #   4. rewrites the wheel build machine's /opt/python/cpXY-cpXY paths in <venv>/share/*/cmake/;
 #   5. colcon builds ws/ into ws/install/ (skipped while nothing under ws/src changed);
 #   6. writes .venv/bin/flock, a shim that sources scripts/env.sh and runs the flock CLI;
+#   7. compiles the numba kernels into the cache scripts/env.sh uses (scripts/warm.sh: skipped while the
+#      kernel sources are unchanged; about a minute the first time);
 #   and, before all that, installs iproute2 and iptables (the emulated LAN's tools) when missing, as root.
 # A run with everything up to date takes about a second.
 #
@@ -125,6 +127,15 @@ EOF
     if [ -f "$shim" ] && cmp -s "$tmp" "$shim"; then rm -f "$tmp"; else mv -f "$tmp" "$shim"; fi
 }
 
+# --------------------------------------------------------------------------------------------
+# 7. (the last step, also on the fast path) The numba kernels: scripts/warm.sh keeps its own stamp.
+warm_kernels() {
+    local opts=()
+    [ "$QUIET" = 1 ] && opts+=(--quiet)
+    [ "$FORCE" = 1 ] && opts+=(--force)
+    bash "$ROOT/scripts/warm.sh" ${opts[@]+"${opts[@]}"}
+}
+
 if [ "$FORCE" = 0 ] && venv_ok && [ -f "$VENV/.stamp-requirements" ] \
         && [ "$(cat "$VENV/.stamp-requirements")" = "$(req_key)" ] \
         && ! grep -rqs '/opt/python/cp' "$VENV"/share/*/cmake/ \
@@ -132,6 +143,7 @@ if [ "$FORCE" = 0 ] && venv_ok && [ -f "$VENV/.stamp-requirements" ] \
         && [ "$(cat "$WS/install/.stamp-src")" = "$(src_key)" ]; then
     write_shim
     [ "$QUIET" = 1 ] || log "everything up to date ($ROOT)"
+    warm_kernels
     exit 0
 fi
 
@@ -271,4 +283,5 @@ fi
 # --------------------------------------------------------------------------------------------
 # 6. The flock shim.
 write_shim
+warm_kernels
 log "done: source scripts/env.sh (or run ./flock) to use the workspace"

@@ -4,12 +4,12 @@ numba keys a cached kernel on its own source file only: when a helper it inlines
 module changes, the stale machine code would be loaded. Every kernel module of the project is
 listed here; the cache lives in a folder named after a hash of all of them, so any change to any
 kernel source starts a fresh cache. Call ``configure()`` before a kernel module is imported (each
-package's ``__init__`` does).
+package's ``__init__`` does). ``scripts/warm.sh`` fills that folder at setup (``flock_cli.warm``) and stamps it
+(``WARM_STAMP``, ``warm_key``); this file imports nothing of the project, so the script can load it alone.
 """
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import os
 from pathlib import Path
 
@@ -35,32 +35,55 @@ KERNEL_MODULES = (
 )
 
 _configured = False
+WARM_STAMP = ".warmed"  # in the cache folder: what scripts/warm.sh compiled it for (see ``warm_key``)
+
+
+def _module_file(name: str) -> Path:
+    """Return the file of the kernel module ``name``, beside this one (nothing is imported)."""
+    return Path(__file__).resolve().parent.joinpath(*name.split(".")[1:]).with_suffix(".py")
+
+
+def kernel_files() -> list[Path]:
+    """Return the source file of every kernel module."""
+    return [path for path in map(_module_file, KERNEL_MODULES) if path.is_file()]
 
 
 def _source_hash() -> str:
     digest = hashlib.sha256()
     for name in KERNEL_MODULES:
-        try:
-            spec = importlib.util.find_spec(name)
-        except ModuleNotFoundError:
-            spec = None
-        if spec is None or spec.origin is None:
-            continue
-        digest.update(name.encode())
-        digest.update(Path(spec.origin).read_bytes())
+        path = _module_file(name)
+        if path.is_file():
+            digest.update(name.encode())
+            digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
 
-def configure() -> None:
-    """Point numba's cache at <base>/<hash of every kernel source>.
+def cache_folder() -> Path:
+    """Return numba's cache folder: <base>/<hash of every kernel source>.
 
     The base is $NUMBA_CACHE_DIR or ~/.cache/ld-flocking/numba.
     """
+    base = os.environ.get("NUMBA_CACHE_DIR") or str(Path.home() / ".cache" / "ld-flocking" / "numba")
+    return Path(base) / _source_hash()
+
+
+def warm_key() -> str:
+    """Return what a warm cache folder is filled for: each kernel file's size and time (numba recompiles on changes)."""
+    lines = []
+    for name in KERNEL_MODULES:
+        path = _module_file(name)
+        if path.is_file():
+            stat = path.stat()
+            lines.append(f"{name} {stat.st_size} {stat.st_mtime_ns}")
+    return "\n".join(lines) + "\n"
+
+
+def configure() -> None:
+    """Point numba's cache at ``cache_folder()``; call it before a kernel module is imported."""
     global _configured
     if _configured:
         return
     _configured = True
     import numba
 
-    base = os.environ.get("NUMBA_CACHE_DIR") or str(Path.home() / ".cache" / "ld-flocking" / "numba")
-    setattr(numba.config, "CACHE_DIR", str(Path(base) / _source_hash()))  # numba.config is untyped
+    setattr(numba.config, "CACHE_DIR", str(cache_folder()))  # numba.config is untyped
