@@ -119,7 +119,7 @@ def cmd_run_trial(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
-        _print_outcome(args, outcome, summary["graph"])
+        print_outcome(args, outcome, summary["graph"])
     if args.plot:
         _plot(args, outcome)
         print(f"picture     {args.plot}")
@@ -157,7 +157,7 @@ def goal_world(world: str) -> str:
     return os.path.abspath(world) if os.path.splitext(world)[1] in (".yaml", ".yml") else world
 
 
-def _print_outcome(args: argparse.Namespace, outcome: TrialOutcome, graph: str) -> None:
+def print_outcome(args: argparse.Namespace, outcome: TrialOutcome, graph: str) -> None:
     """Print a graph trial's result as text; ``graph`` is "started" or "running"."""
     print(f"world {args.world}  seed {args.seed}  theta {args.theta}  ({graph} graph)")
     print(f"cost C      {outcome.C:.3f}   ({'completed' if outcome.completed else 'timed out'})")
@@ -165,7 +165,7 @@ def _print_outcome(args: argparse.Namespace, outcome: TrialOutcome, graph: str) 
     print(f"wall        {outcome.wall_s:.2f} s  (realtime factor {outcome.T / max(outcome.wall_s, 1e-9):.1f})")
     print(f"sensing     {outcome.pose_source or 'unknown'}" + (
         f"   (from ground truth: C {outcome.true_C:.3f})" if not math.isnan(outcome.true_C) else ""))
-    if outcome.tracking:
+    if outcome.tracking and "tracker" in outcome.pose_source:  # scored from ground truth: nothing tracked
         track = outcome.tracking
         print(f"tracking    {track['frames']} frames, {track['id_switches']} ID switches, "
               f"{track['tracks_lost']} tracks lost, position RMSE {track['position_rmse_mm']:.1f} mm")

@@ -1,8 +1,9 @@
 """How the pose source fared during a trial: silent gaps, robots it lost, restarts, its diagnostics.
 
 Whatever publishes ``/robot_poses`` (the simulator or the tracker) is watched the same way: a new frame after
-more than ``GAP_S`` wall seconds of silence is a gap (the tracker restarted, the camera stalled), a working
-robot not seen for ``lost_timeout`` s of frame time is lost, and the set of ``/robot_poses`` publishers at the
+more than ``GAP_S`` wall seconds of silence (``START_GAP_S`` before cycle 1: the robots' first cycle starts
+up) is a gap (the tracker restarted, the camera stalled), a working robot not seen for ``lost_timeout`` s of
+frame time is lost, and the set of ``/robot_poses`` publishers at the
 end of a trial is compared with the one at its start (a restarted node has a new endpoint; its dead one may
 still be listed until its lease ends). ``notes`` turns these into the lines of the trial result's message. The
 latest warning on ``/diagnostics`` is kept to name it when the trial is aborted.
@@ -17,6 +18,7 @@ from flocking_ros.adapter import QUIET_SUB, RELIABLE, ROBOT_POSES
 from flocking_ros.throttle import RateLimitedLog
 
 GAP_S = 1.0  # s (wall) of silence that counts as a gap in the pose stream
+START_GAP_S = 3.0  # s (wall): the same before cycle 1, which waits for every robot's first answer of the trial
 OUTSIDE_M = 1.0  # m: a pose this far outside the arena is not a robot's (a bad message): not seen
 
 
@@ -65,8 +67,12 @@ class SourceWatch:
         self.publishers = self._endpoints()
 
     def frame(self, cycle: int, silence: float) -> None:
-        """Note a new frame for ``cycle`` that came after ``silence`` wall seconds."""
-        if silence > GAP_S:
+        """Note a new frame for ``cycle`` that came after ``silence`` wall seconds.
+
+        The frame of cycle 1 follows the robots' first answers of the trial (first sensing, a node held until
+        the trial's start, a busy machine): its silence is a gap only beyond ``START_GAP_S``.
+        """
+        if silence > (START_GAP_S if cycle <= 1 else GAP_S):
             self.gaps.append((cycle, silence))
 
     def newly_lost(self, seen: np.ndarray, t: float, failed: np.ndarray, limit: float) -> list[int]:
