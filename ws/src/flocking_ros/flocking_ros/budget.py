@@ -103,13 +103,14 @@ def process_times(budget: float) -> CallbackTimes:
 class TimedHandler:
     """An executor's ready task, timed when called; the rest is the task's."""
 
-    def __init__(self, task: Any, entity: Any, node: Any, times: CallbackTimes) -> None:
-        self.task, self.entity, self.node, self.times = task, entity, node, times
+    def __init__(self, task: Any, entity: Any, node: Any, times: CallbackTimes, nodes: Callable[[], Any]) -> None:
+        self.task, self.entity, self.node, self.times, self.nodes = task, entity, node, times, nodes
         self.where = coroutine_chain(task)  # before the step: where a coroutine resumes
 
     def label(self) -> str:
-        """Name the callback: its node, its entity and where its coroutine resumed."""
-        owner = self.node.get_fully_qualified_name() if self.node is not None else ""
+        """Name the callback: its node (a task's: the executor's nodes), its entity, where its coroutine resumed."""
+        nodes = [self.node] if self.node is not None else list(self.nodes())
+        owner = ", ".join(node.get_fully_qualified_name() for node in nodes)
         return f"{owner + ': ' if owner else ''}{entity_name(self.entity)}{' @ ' + self.where if self.where else ''}"
 
     def __call__(self) -> None:
@@ -135,7 +136,7 @@ class TimedExecutor(SingleThreadedExecutor):
         """Return rclpy's next ready callback, timed when the executor runs it."""
         ready: tuple[Any, Any, Any] = super().wait_for_ready_callbacks(*args, **kwargs)
         task, entity, node = ready
-        return TimedHandler(task, entity, node, self.times), entity, node
+        return TimedHandler(task, entity, node, self.times, self.get_nodes), entity, node
 
 
 def time_callbacks(nodes: Iterable[Any], times: CallbackTimes) -> None:
