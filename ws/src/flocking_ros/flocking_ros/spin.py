@@ -1,6 +1,7 @@
 """Run ROS 2 nodes until Ctrl-C or shutdown, then clean up: the tail of every node process."""
 from __future__ import annotations
 
+import inspect
 import sys
 from typing import Callable, Sequence
 
@@ -46,10 +47,22 @@ def report_callbacks() -> None:
         process_times(budget).report()
 
 
+def prime_log_callers() -> None:
+    """Resolve the files of the loaded modules now, as rclpy's first log line would in a callback.
+
+    rclpy names a log call's caller with ``inspect.getframeinfo``; its first call makes ``inspect`` resolve
+    the real path of every loaded module's file (0.1-0.2 s of a busy machine). Call it before spinning.
+    """
+    frame = inspect.currentframe()
+    if frame is not None:
+        inspect.getframeinfo(frame)
+
+
 def spin_nodes(nodes: Sequence[Node], executor: Executor | None = None) -> int:
     """Spin ``nodes`` on one executor (default single-threaded) until interrupted; returns exit status 0."""
     executor = executor or make_executor()
     add_nodes(executor, nodes)
+    prime_log_callers()
     health_from_env(nodes)  # a container's healthcheck evidence (FLOCK_HEALTH_FILE)
     try:
         executor.spin()

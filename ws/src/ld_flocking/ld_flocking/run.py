@@ -25,7 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from flocking_ros.health import health_from_env
 from flocking_ros.security import refuse_security
-from flocking_ros.spin import add_nodes, make_executor, report_callbacks
+from flocking_ros.spin import add_nodes, make_executor, prime_log_callers, report_callbacks
 
 from .safety import WATCH_PERIOD
 
@@ -94,6 +94,7 @@ def run_robots(program: str, ids: Sequence[int], make_node: Callable[[int], Any]
         share_watch(nodes)
         spinner = make_executor(executor)
         add_nodes(spinner, nodes)
+        prime_log_callers()
         health_from_env(nodes)  # a container's healthcheck evidence (FLOCK_HEALTH_FILE)
         try:
             while not signals.received and rclpy.ok():
