@@ -56,7 +56,7 @@ def driving_lab(ros_env_factory: Any) -> Iterator[Any]:
     config = GraphConfig(world=WORLD, robots=ROBOTS, mode="realtime", sensing="tracker", reposition="drive",
                          watchdog_timeout=0.5, extra_sim={"time_scale": TIME_SCALE})
     with ros_env_factory(32), Graph(config), TrialClient(timeout=30.0, lost_after=10.0) as client:
-        client.wait_ready(ROBOTS, timeout=90.0)
+        client.wait_ready(ROBOTS, timeout=300.0)  # a cold numba cache: every node compiles before it is ready
         yield client
 
 

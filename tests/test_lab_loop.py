@@ -72,7 +72,7 @@ def test_the_live_view_serves_a_foxglove_client_during_a_trial(lab: tuple[Any, A
     wanted = {"/lab/robots": 1, "/lab/camera": 2}
     url = f"ws://127.0.0.1:{FOXGLOVE_PORT}"
     with connect(url, subprotocols=[Subprotocol("foxglove.sdk.v1")], open_timeout=10.0) as ws:
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + 60.0
         while set(wanted) - set(channels) and time.monotonic() < deadline:
             message = ws.recv(timeout=1.0)
             if isinstance(message, str) and json.loads(message).get("op") == "advertise":
@@ -95,19 +95,25 @@ def test_the_live_view_serves_a_foxglove_client_during_a_trial(lab: tuple[Any, A
     assert got.get(1, 0) >= 3 and got.get(2, 0) >= 3, got
 
 
+def _once_under_way(action: Any, sim_time: float = 1.0) -> Any:
+    """Return a trial feedback callback that runs ``action`` once, at the first feedback ``sim_time`` s in."""
+    done = threading.Event()
+
+    def feedback(msg: Any) -> None:
+        if msg.sim_time >= sim_time and not done.is_set():
+            done.set()
+            action()
+
+    return feedback
+
+
 def test_a_camera_that_stops_aborts_the_trial_and_the_next_one_runs(lab: tuple[Any, Any]) -> None:
     from trial_manager.client import TrialRejected
 
     graph, client = lab
-    stop = threading.Timer(2.0, lambda: graph.kill("overhead_camera", restart=False))
-    stop.start()
-    started = time.monotonic()
-    try:
-        with pytest.raises(TrialRejected, match="no poses on /robot_poses for 6 s"):
-            client.run_trial(world=WORLD, theta=0.0, seed=4, timeout=60.0)
-    finally:
-        stop.cancel()
-    assert time.monotonic() - started < 2.0 + 6.0 + 5.0
+    stop = _once_under_way(lambda: graph.kill("overhead_camera", restart=False))
+    with pytest.raises(TrialRejected, match="no poses on /robot_poses for 6 s"):  # the watchdog, not the timeout
+        client.run_trial(world=WORLD, theta=0.0, seed=4, timeout=60.0, feedback=stop, wall_timeout=300.0)
     graph.resume("overhead_camera")
     outcome = client.run_trial(world=WORLD, theta=0.0, seed=5, timeout=3.0)
     assert outcome.T == pytest.approx(3.0) and outcome.pose_source == "overhead_tracker"
@@ -115,12 +121,8 @@ def test_a_camera_that_stops_aborts_the_trial_and_the_next_one_runs(lab: tuple[A
 
 def test_a_tracker_restarted_mid_trial_is_reported(lab: tuple[Any, Any]) -> None:
     graph, client = lab
-    restart = threading.Timer(1.5, lambda: graph.kill("overhead_tracker", restart=True))
-    restart.start()
-    try:
-        outcome = client.run_trial(world=WORLD, theta=0.0, seed=6, timeout=8.0, wall_timeout=120.0)
-    finally:
-        restart.cancel()
+    restart = _once_under_way(lambda: graph.kill("overhead_tracker", restart=True))
+    outcome = client.run_trial(world=WORLD, theta=0.0, seed=6, timeout=8.0, wall_timeout=300.0, feedback=restart)
     assert "the pose source was silent for" in outcome.message
     assert "publisher restarted during the trial" in outcome.message
     assert outcome.T == pytest.approx(8.0)

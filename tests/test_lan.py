@@ -10,7 +10,7 @@ import os
 import subprocess
 import sys
 import time
-from typing import Iterator
+from typing import Callable, Iterator
 
 import pytest
 
@@ -63,12 +63,21 @@ def lan_factory() -> Iterator:
     assert _root_state() == before, "the root namespace's routes, links or FORWARD rules changed"
 
 
+def _wait_until(done: Callable[[], bool], timeout: float, what: str) -> None:
+    """Poll ``done`` every 0.05 s until it is true; AssertionError naming ``what`` after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while not done():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.05)
+
+
 def _probe(lan: Lan, host: str, port: int, count: int) -> tuple[subprocess.Popen, subprocess.Popen]:
     """Start a UDP echo on the workstation and a sender of ``count`` datagrams on ``host``."""
     python = sys.executable
     echo = lan.run(WS, [python, "-m", "flock_cli.lan.probe", "echo", "--port", str(port), "--seconds", "20"],
                    stdout=subprocess.PIPE, text=True)
-    time.sleep(1.0)  # the echo side binds (interpreter start-up)
+    _wait_until(lambda: f":{port} " in lan.exec(WS, "ss", "-H", "-n", "-l", "-u").stdout or echo.poll() is not None,
+                60.0, f"the echo side never bound UDP port {port}")
     send = lan.run(host, [python, "-m", "flock_cli.lan.probe", "send", lan.ip(WS), "--port", str(port),
                           "--count", str(count), "--interval", "0.01"], stdout=subprocess.PIPE, text=True)
     return echo, send

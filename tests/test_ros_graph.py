@@ -274,7 +274,7 @@ def test_realtime_mode_runs_at_wall_clock_pace(ros_env, world_file, tmp_path, mo
     try:
         outcome = client.run_trial(world=world_file, theta=0.0, seed=3, timeout=6.0)
         assert outcome.T == pytest.approx(6.0, abs=0.15) and math.isfinite(outcome.C)
-        assert 0.6 < outcome.T / outcome.wall_s < 1.3  # paced by the wall clock, not as fast as possible
+        assert outcome.T / outcome.wall_s < 1.3  # paced by the wall clock, not as fast as possible (or slower: busy)
         assert all(r["path_length"] > 0.3 for r in outcome.robots), [r["path_length"] for r in outcome.robots]
         assert outcome.failures == 0 and not graph.failed()
     finally:

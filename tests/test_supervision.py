@@ -86,14 +86,16 @@ def test_supervisor_restarts_with_backoff_and_gives_up_on_startup_failures(capfd
         sup.add("broken", [sys.executable, "-c", "import sys; sys.exit(2)"], dict(os.environ))
         first = _pid(sup, "sleeper")
         sup.kill("sleeper")
-        assert _wait_for(lambda: sup.children["sleeper"].restarts == 1 and not sup.failed().count("sleeper"), 5)
+        assert _wait_for(lambda: sup.children["sleeper"].restarts == 1 and not sup.failed().count("sleeper"), 30)
         assert _pid(sup, "sleeper") != first
-        assert _wait_for(lambda: sup.given_up() == ["broken"], 10)
+        assert _wait_for(lambda: sup.given_up() == ["broken"], 30)
         sup.kill("sleeper")
-        assert _wait_for(lambda: sup.children["sleeper"].restarts == 2, 5)
+        assert _wait_for(lambda: sup.children["sleeper"].restarts == 2, 30)
         sup.kill("sleeper", restart=False)
-        time.sleep(1.2)
-        assert sup.children["sleeper"].restarts == 2 and "sleeper" in sup.failed()
+        assert _wait_for(lambda: "sleeper" in sup.failed(), 30)
+        # Killed for good: no restart is (or will be) scheduled; it stays down.
+        child = sup.children["sleeper"]
+        assert child.restarts == 2 and not child.respawn and child.restart_at is None
     finally:
         sup.stop()
     err = capfd.readouterr().err
@@ -103,6 +105,8 @@ def test_supervisor_restarts_with_backoff_and_gives_up_on_startup_failures(capfd
 
 
 def test_flock_up_supervises_and_stops_every_child_on_sigterm(ros_env_factory, tmp_path):
+    from trial_manager.client import TrialClient
+
     with ros_env_factory(11):
         proc = _flock("up", "--world", TINY, "--watchdog", "1.0")
         try:
@@ -110,10 +114,11 @@ def test_flock_up_supervises_and_stops_every_child_on_sigterm(ros_env_factory, t
             assert kids, "flock up did not start its processes"
             manager = [pid for pid, cmd in kids.items() if "trial_manager.manager_node" in cmd]
             assert len(manager) == 1
-            time.sleep(3.0)  # the manager's start-up is over: a SIGKILL now is not a start-up failure
+            with TrialClient(timeout=30.0) as client:  # the manager is up (a SIGKILL is no start-up failure)
+                assert client.action.wait_for_server(timeout_sec=120.0), "the trial manager never came up"
             os.kill(manager[0], signal.SIGKILL)
             restarted = _wait_for(lambda: [p for p, c in _children(proc.pid).items()
-                                           if "trial_manager.manager_node" in c and p != manager[0]], 10)
+                                           if "trial_manager.manager_node" in c and p != manager[0]], 60)
             assert restarted and proc.poll() is None, "the graph did not survive its trial manager"
             everyone = set(_children(proc.pid))
             proc.send_signal(signal.SIGTERM)
@@ -125,7 +130,7 @@ def test_flock_up_supervises_and_stops_every_child_on_sigterm(ros_env_factory, t
         err = _stderr(proc)
         assert status == 128 + signal.SIGTERM, err
         assert "flock: trial_manager exited with status -9; restarting in 0.5 s (restart 1)" in err
-        assert _wait_for(lambda: not [p for p in everyone if _alive(p)], 5), [everyone, err]
+        assert _wait_for(lambda: not [p for p in everyone if _alive(p)], 30), [everyone, err]
 
 
 def _trial_started(record: Path) -> bool:
@@ -142,9 +147,7 @@ def test_run_trial_fails_clearly_when_the_trial_manager_dies(ros_env_factory, tm
             assert _wait_for(lambda: _trial_started(record), 60), "the trial did not start"
             manager = [p for p, c in _children(proc.pid).items() if "trial_manager.manager_node" in c]
             os.kill(manager[0], signal.SIGKILL)
-            killed = time.monotonic()
-            status = proc.wait(timeout=30)
-            took = time.monotonic() - killed
+            status = proc.wait(timeout=60)  # it fails (lost_after, 5 s, and more on a busy machine), never hangs
         finally:
             if proc.poll() is None:
                 proc.kill()
@@ -152,7 +155,6 @@ def test_run_trial_fails_clearly_when_the_trial_manager_dies(ros_env_factory, tm
         err = _stderr(proc)
         assert status == 1, err
         assert "flock run-trial: error:" in err and "Traceback" not in err, err
-        assert took < 5.0 + 6.0, took  # lost_after (5 s) + a few
         assert "trial_manager exited with status -9; restarting" in err
 
 

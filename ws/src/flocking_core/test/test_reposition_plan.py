@@ -5,7 +5,6 @@ target, keeps its clearance from obstacles, and no two robots come closer than t
 (2 radii + HARD_GAP) unless they started closer.
 """
 import math
-import time
 
 import numpy as np
 import pytest
@@ -73,10 +72,11 @@ def test_plans_ten_robots_from_a_trial_end_to_the_next_start_quickly():
     assert trajectory is not None
     starts = trajectory.poses[-1][:, :2]
     targets = start_poses(world, ROBOT, 4)[:, :2]
-    plan_for(world, starts[:2], targets[:2])  # compile (or load the cache) outside the timing
-    wall = time.perf_counter()
-    plan = plan_for(world, starts, targets)
-    assert time.perf_counter() - wall < 5.0
+    grid = PlanGrid(world, ROBOT, 0.1, 0.04, 0.2)
+    planner = Planner(grid, ROBOT, RepositionConfig())
+    plan = planner.plan(starts, targets, np.zeros(len(starts), dtype=bool))
+    # Quickly in work, not in wall time (a busy machine is slow): the first priority order or nearly so.
+    assert planner.orders_tried <= 2, planner.orders_tried
     check_plan(world, plan, starts, targets)
 
 

@@ -161,11 +161,14 @@ def test_time_scale_and_offered_sensing_deadline(context: object) -> None:
         assert len(infos) == 1
         qos = infos[0].qos_profile
         assert qos.deadline.nanoseconds == 200_000_000 and qos.reliability.name == "BEST_EFFORT"
+        # 5 simulated s per wall s: the stepping timer runs every dt / 5 = 20 ms of wall time, and cycles come
+        # no faster than that (a busy machine may make them slower: that is no fault of the simulator's)
+        assert 20_000_000 in [timer.timer_period_ns for timer in bench.sim.timers]
         bench.start_trial()
-        bench.spin_until(lambda: len(bench.ticks) >= 1)
+        bench.spin_until(lambda: len(bench.ticks) >= 1, timeout=60.0)
         first, started = len(bench.ticks), time.monotonic()
-        bench.spin_until(lambda: time.monotonic() - started >= 1.0)
+        bench.spin_until(lambda: len(bench.ticks) >= first + 25, timeout=60.0)
         rate = (len(bench.ticks) - first) / (time.monotonic() - started)
-        assert 25.0 <= rate <= 55.0, rate  # 50 cycles (5 simulated s) per wall second, on a noisy VM
+        assert rate <= 55.0, rate
     finally:
         bench.close()

@@ -57,6 +57,10 @@ def test_lockstep_resend_and_watchdog(context: object, monkeypatch: pytest.Monke
     node = SimNode(context=context, parameter_overrides=overrides)
     sent: list[tuple[str, Any]] = []
     monkeypatch.setattr(Publisher, "publish", lambda pub, msg: sent.append((pub.topic_name, msg)))
+    # The node's wall clock (perf_counter), moved by hand: the re-send and the watchdog see exactly the delays
+    # below, however busy the machine is (the methods are called directly, nothing spins).
+    now = [time.perf_counter()]
+    monkeypatch.setattr(time, "perf_counter", lambda: now[0])
     try:
         assert node._on_reposition(Reposition.Request(seed=4), Reposition.Response()).success
         go = CycleGo(cycle=0)
@@ -68,10 +72,10 @@ def test_lockstep_resend_and_watchdog(context: object, monkeypatch: pytest.Monke
             cmd.header.stamp = go.header.stamp
             node._on_command(robot, cmd)
         sent.clear()
-        time.sleep(0.08)
+        now[0] += 0.08
         node._on_timer()  # robot 2 is late: its inputs again, only its
         assert sorted(t for t, _ in sent) == [f"/robot_2/{k}" for k in ("goal_bearing", "ir", "odom", "range_bearing")]
-        time.sleep(0.2)
+        now[0] += 0.2
         node._on_timer()  # still silent: stopped, the cycle steps
         ticks = [msg for t, msg in sent if t == "/sim/cycle"]
         assert len(ticks) == 1 and ticks[0].cycle == 1 and list(ticks[0].stopped) == [2]
