@@ -15,7 +15,8 @@ COPY docker/wheels/ /wheels/
 COPY requirements.txt docker/image-exclude.txt docker/image-requirements.sh /tmp/req/
 RUN sh /tmp/req/image-requirements.sh /tmp/req/requirements.txt /tmp/req/image-exclude.txt > requirements.txt
 COPY scripts/ scripts/
-ENV LD_FLOCKING_ROOT=/opt/flock NUMBA_CACHE_DIR=/opt/flock/.cache/numba MPLBACKEND=Agg LD_FLOCKING_SKIP_NET_TOOLS=1
+ENV LD_FLOCKING_ROOT=/opt/flock NUMBA_CACHE_DIR=/opt/flock/.cache/numba MPLBACKEND=Agg LD_FLOCKING_SKIP_NET_TOOLS=1 \
+    LD_FLOCKING_SKIP_WARM=1
 # Layers from the least to the most often changed: the Python packages, the interface packages (C code), the rest.
 RUN mkdir -p ws/src && if ls /wheels/*.whl >/dev/null 2>&1; then export PIP_NO_INDEX=1 PIP_FIND_LINKS=/wheels; fi \
     && bash scripts/setup.sh && rm -f .venv/pip-install.log

@@ -30,6 +30,7 @@ log() { echo "[setup] $*" >&2; }
 
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$ROOT/.cache/numba}"  # as scripts/env.sh sets it
 JIT_CACHE="$WS/src/flocking_core/flocking_core/jit_cache.py"
+[ -f "$JIT_CACHE" ] || exit 0  # the core is not there yet (an image's early layer): nothing to warm
 # jit_cache.py imports nothing of the project: load it alone (no numba import, a few tens of ms).
 read_stamp() {
     "$VENV/bin/python" - "$JIT_CACHE" "$VENV/.stamp-requirements" <<'EOF'
