@@ -102,12 +102,16 @@ def test_trial_survives_the_discovery_server_and_a_new_node_joins_after_its_rest
             graph.resume("ld_node_4")  # a new LD node process for robot 4, mid-trial
             resumed = time.monotonic()
             log = logs / "ld_node_4.log"
-            joined = _wait_for(lambda: "sensing arrived for the first time" in
+            # It gets sensing (discovery works after the server's restart) and, joining a running trial, is
+            # held at zero until the next one (ld_flocking.trial); the trial manager names it.
+            joined = _wait_for(lambda: "held at zero until the next trial" in
                                log.read_text(encoding="utf-8").split("restart 1 of ld_node_4")[-1], 60.0)
             took = time.monotonic() - resumed
             assert joined, f"the new LD node got no sensing within 60 s of its start ({took:.1f} s)"
             runner.join(timeout=60)
-            assert math.isfinite(box["outcome"].C) and not graph.failed()
+            outcome = box["outcome"]
+            assert math.isfinite(outcome.C) and not graph.failed()
+            assert outcome.robots[4]["failure_cause"] in ("restarted", "lost contact") and "robot 4" in outcome.message
 
 
 def _collect(proc: subprocess.Popen, lines: list[str]) -> None:

@@ -28,8 +28,7 @@ The 8 LD parameters are ROS parameters (``V``, ``N``, ``C``, ``M``, ``K0``, ``K1
 descriptions and ranges from ``flocking_core.ld.params``; an out-of-range or non-finite value is refused
 with a reason and the old value is kept.
 
-``ld_node --robots 10`` hosts robots 0..9 as ten nodes in one process and one executor;
-``ld_node --robot 3`` runs a single robot, as on a real robot's computer.
+``ld_node --robots 10`` hosts robots 0..9 in one process; ``ld_node --robot 3`` runs one (a robot's computer).
 """
 from __future__ import annotations
 
@@ -162,7 +161,7 @@ class LDNode(Node):
 
     def _foreign(self, topic: str, trial: int, stamp: int | None = None) -> bool:
         """Whether a reading on ``topic`` is not of the current trial or implausibly stamped (refused, counted)."""
-        reason = self.trial.refusal(trial, stamp)
+        reason = self.trial.refusal(trial, stamp, self.newest)
         if reason:
             self.refusals.refuse(topic, reason)
         return bool(reason)
@@ -174,8 +173,9 @@ class LDNode(Node):
             self.refusals.refuse("range_bearing", str(error))
             return
         stamp = stamp_ns(msg.header.stamp)
-        if self._foreign("range_bearing", msg.trial, stamp) or stamp < self.newest:
-            return  # another trial's, implausibly stamped, or older than one already received: never acted on
+        if self._foreign("range_bearing", msg.trial, stamp) or (
+                stamp < self.newest and not self.trial.implausibly_old(stamp, self.newest)):
+            return  # another trial's, implausibly stamped, or older than one received: never acted on
         if self.trial.sensed(msg.cycle):
             self.safety.hold(f"joined trial {self.trial.current} at its sensing cycle {msg.cycle} (the node "
                              "restarted mid-trial?): held at zero until the next trial")

@@ -34,25 +34,46 @@ class RobotTrial:
         self.joined = False  # this node's first sensing of the current trial came near its start
         self.held = False  # joined the running trial late: zero until the next one
         self.foreign = 0  # readings refused: another trial's, or implausibly stamped
+        self.same_clock: bool | None = None  # the sensing's stamps share this node's clock (None: not known yet)
         node.create_subscription(TrialState, TRIAL_CURRENT, self._on_state, TRIAL_QOS, event_callbacks=QUIET_SUB)
 
     def _on_state(self, msg: TrialState) -> None:
         if msg.trial != self.current:
             self.current = int(msg.trial)
             self.joined = self.held = False
+            self.same_clock = None
             self.running = bool(msg.running)
             self.on_new()
         else:
             self.running = bool(msg.running)
 
-    def refusal(self, trial: int, stamp_ns: int | None = None) -> str:
-        """Why a reading tagged ``trial`` (and stamped ``stamp_ns``, if given) is refused; '' if it is taken."""
+    def refusal(self, trial: int, stamp_ns: int | None = None, newest_ns: int = -1) -> str:
+        """Why a reading tagged ``trial`` (stamped ``stamp_ns``, if given) is refused; '' if it is taken.
+
+        The stamp is checked against this node's clock when the trial's first range_bearing was stamped
+        near it (the same time base: a lab's wall clock, or simulated time with ``use_sim_time``), else
+        against the newest range_bearing taken, ``newest_ns`` (a robot on the wall clock sensed by a
+        simulator on simulated time: only a jump ahead can be told).
+        """
         reason = foreign_trial_error(trial, self.current)
         if not reason and stamp_ns is not None:
-            reason = skew_error(stamp_ns, self.node.get_clock().now().nanoseconds, self.max_skew)
+            now = self.node.get_clock().now().nanoseconds
+            if self.same_clock is None:
+                self.same_clock = not skew_error(stamp_ns, now, self.max_skew)
+                if not self.same_clock:
+                    self.node.get_logger().info("sensing is stamped on another clock than this node's: its stamps "
+                                                "are checked against each other, not against this clock")
+            if self.same_clock:
+                reason = skew_error(stamp_ns, now, self.max_skew)
+            elif newest_ns >= 0 and stamp_ns > newest_ns:
+                reason = skew_error(stamp_ns, newest_ns, self.max_skew)
         if reason:
             self.foreign += 1
         return reason
+
+    def implausibly_old(self, stamp_ns: int, newest_ns: int) -> bool:
+        """Whether ``newest_ns`` must have been implausible: ``stamp_ns`` is more than max_skew behind it."""
+        return newest_ns - stamp_ns > self.max_skew * 1e9
 
     def sensed(self, cycle: int) -> bool:
         """Note a taken range_bearing numbered ``cycle``; True when it makes this node held (it joined late)."""

@@ -186,3 +186,27 @@ def test_a_node_that_joins_a_running_trial_late_is_held_until_the_next(robot: tu
     feed.announce(8)
     feed.cycle(0, offset_s=20.0)
     assert node.safety.state == "running" and sent[-1] != (0.0, 0.0)
+
+
+def test_sensing_on_another_clock_is_taken_and_checked_against_itself(robot: tuple) -> None:
+    """A robot on the wall clock sensed by a simulator on simulated time (a simulated floor, real robots)."""
+    node, feed, sent = robot
+    feed.announce(7)
+    feed.t0 = 1_000_000_000  # 1 s of simulated time: 1.8e9 s behind this node's wall clock
+    feed.cycle(0)
+    feed.cycle(1)
+    assert len(sent) == 2 and node.trial.foreign == 0
+    feed.cycle(2, offset_s=1e5)  # a jump 10^5 s ahead of the stream
+    assert len(sent) == 2 and node.trial.foreign == 1
+    feed.cycle(2)
+    assert len(sent) == 3
+
+
+def test_a_first_reading_from_the_future_cannot_freeze_a_robot_on_another_clock(robot: tuple) -> None:
+    node, feed, sent = robot
+    feed.announce(7)
+    feed.t0 = 1_000_000_000
+    feed.cycle(0, offset_s=1e5)  # the trial's first reading, a day ahead: taken (nothing to compare with)
+    feed.cycle(1)  # the real stream, 10^5 s "older": the newest was implausible
+    feed.cycle(2)
+    assert len(sent) == 3 and sent[-1] != (0.0, 0.0)
