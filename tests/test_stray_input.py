@@ -8,8 +8,8 @@ also plays the stray publisher (a second simulator, a replayed bag):
 - a well-formed range_bearing stamped 10^5 s ahead does not freeze a robot: it keeps answering;
 - a robot whose LD node is killed mid-trial (supervision restarts it) is failed and named in the
   result, and the restarted node is held instead of rejoining;
-- a trial whose robots' LD nodes are all dead does not run: aborted with the reason, on its line
-  in ``results.jsonl``.
+- a trial whose robots never answer (their sensing never matches) does not run: aborted with the
+  reason, on its line in ``results.jsonl``.
 Every wait is bounded and waits on an event.
 """
 from __future__ import annotations
@@ -255,19 +255,13 @@ def test_a_robot_whose_ld_node_restarts_mid_trial_is_named_and_held(ros_env_fact
 
 
 def test_a_trial_whose_robots_never_answer_does_not_run(ros_env_factory: Any, tmp_path: Path) -> None:
-    """LD nodes on the wall clock in a simulated-time graph refuse every reading as implausibly stamped."""
-    import os
-    import subprocess
-    import sys
-
+    """A simulator offering no sensing deadline: LD nodes (requesting one) never match, so nobody answers."""
     from flock_cli.graph import GraphConfig
     from trial_manager.client import TrialRejected
 
-    config = GraphConfig(world=TINY, record_dir=str(tmp_path), watchdog_timeout=1.0, include_ld=False,
-                         log_dir=str(tmp_path / "logs"))
+    config = GraphConfig(world=TINY, record_dir=str(tmp_path), watchdog_timeout=1.0, log_dir=str(tmp_path / "logs"),
+                         extra_sim={"sensing_deadline": 0.0})
     with ros_env_factory(63):
-        robots = subprocess.Popen([sys.executable, "-m", "ld_flocking.node", "--ids", "0,1,2,3,4"],
-                                  env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         graph, client = _start(config)
         try:
             with pytest.raises(TrialRejected) as caught:
@@ -279,6 +273,3 @@ def test_a_trial_whose_robots_never_answer_does_not_run(ros_env_factory: Any, tm
         finally:
             client.close()
             graph.stop()
-            robots.terminate()
-            _, err = robots.communicate(timeout=30)
-    assert "stamped" in err and "max_stamp_skew" in err  # the LD nodes said why they refused
