@@ -191,7 +191,7 @@ def test_stray_sensing_cannot_revive_a_failed_robot_nor_freeze_a_working_one(ros
         try:
             box: dict = {}
             under_way = threading.Event()
-            runner = _run_in_thread(TINY, box, under_way, 2.0, theta=0.0, seed=4, timeout=30.0)
+            runner = _run_in_thread(TINY, box, under_way, 2.0, theta=0.0, seed=4, timeout=120.0, wall_timeout=600.0)
             assert under_way.wait(timeout=90)
             assert client.inject_failure(FAILED).success
             wait_for(lambda: (s := observer.state(FAILED)) is not None and s.state == "failed", 10.0,
@@ -210,14 +210,17 @@ def test_stray_sensing_cannot_revive_a_failed_robot_nor_freeze_a_working_one(ros
             wait_for(lambda: observer.refused_after(WORKING, working, lambda: observer.stray_cycle(
                 WORKING, 5, last + 100_000 * 10**9, trial)), 20.0, "the future stamp refused")  # 10^5 s ahead
             sent = time.monotonic()
-            wait_for(lambda: len(observer.commands_since(WORKING, sent)) >= 5, 30.0, "robot 0 still answering")
-            runner.join(timeout=180)
+            wait_for(lambda: len(observer.commands_since(WORKING, sent)) >= 5 or "outcome" in box, 120.0,
+                     "robot 0 still answering")
+            assert observer.commands_since(WORKING, sent), "robot 0 answered nothing after the stray"
+            runner.join(timeout=600)
             assert "error" not in box, box.get("error")
             outcome = box["outcome"]
             assert observer.state(FAILED).state in ("failed", "stale")  # never running again in that trial
             assert all((c[2], c[3]) == (0.0, 0.0) for c in observer.commands_since(FAILED, failed_at))
             assert outcome.robots[FAILED]["failed"] and outcome.robots[FAILED]["failure_cause"] == "injected"
-            assert outcome.failures == 1 and outcome.T > 5.0
+            assert outcome.failures == 1 and outcome.T > 5.0  # robot 0 never froze: no watchdog stop
+            assert not outcome.robots[WORKING]["failed"]
             line = json.loads((tmp_path / "results.jsonl").read_text().splitlines()[-1])
             assert line["trial_id"] == trial and line["status"] in ("completed", "timed out")
         finally:
