@@ -191,7 +191,11 @@ def test_stray_sensing_cannot_revive_a_failed_robot_nor_freeze_a_working_one(ros
         try:
             box: dict = {}
             under_way = threading.Event()
-            runner = _run_in_thread(TINY, box, under_way, 2.0, theta=0.0, seed=4, timeout=120.0, wall_timeout=600.0)
+            from flocking_core.ld.params import LDParams
+
+            slow = LDParams(V=0.05)  # the flock takes well over the test's strays to reach B, on any machine
+            runner = _run_in_thread(TINY, box, under_way, 2.0, theta=0.0, seed=4, timeout=120.0, wall_timeout=600.0,
+                                    params=slow)
             assert under_way.wait(timeout=90)
             assert client.inject_failure(FAILED).success
             wait_for(lambda: (s := observer.state(FAILED)) is not None and s.state == "failed", 10.0,
