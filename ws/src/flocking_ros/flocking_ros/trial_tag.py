@@ -10,7 +10,6 @@ second simulator on the same domain, a stamp from the far future) is refused and
 """
 from __future__ import annotations
 
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 TRIAL_CURRENT = "/trial/current"
@@ -29,11 +28,6 @@ def skew_error(stamp_ns: int, now_ns: int, max_skew: float) -> str:
     side = "ahead of" if offset > 0 else "behind"
     return (f"stamped {abs(offset):.3g} s {side} this node's clock (more than max_stamp_skew {max_skew:g} s): "
             "a stray publisher, a replayed bag or unsynchronised clocks")
-
-
-def node_skew_error(node: Node, stamp_ns: int) -> str:
-    """``skew_error`` of a message stamped ``stamp_ns`` at ``node``'s clock and its ``max_stamp_skew`` parameter."""
-    return skew_error(stamp_ns, node.get_clock().now().nanoseconds, float(node.get_parameter("max_stamp_skew").value))
 
 
 def foreign_trial_error(trial: int, current: int) -> str:

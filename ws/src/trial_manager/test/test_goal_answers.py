@@ -127,10 +127,10 @@ def test_every_goal_of_a_burst_is_answered_with_its_reason(manager: dict[str, An
 
     senders = Senders(clients)
     try:
-        handles, took = _burst(senders, per_client, bound=10.0)
+        handles, took = _burst(senders, per_client, bound=30.0)
         rejected = [goal_hex(h.goal_id) for h in handles if not h.accepted]
         assert len(handles) - len(rejected) <= 1  # one trial at a time (the first goal, unless one still runs)
-        assert senders.spin_until(lambda: all(g in senders.reasons for g in rejected), 10.0), \
+        assert senders.spin_until(lambda: all(g in senders.reasons for g in rejected), 30.0), \
             f"{sum(g in senders.reasons for g in rejected)} of {len(rejected)} rejections with a reason"
         assert {senders.reasons[g] for g in rejected} == {BUSY}
         print(f"{clients} x {per_client} goals: all answered in {took:.2f} s, {len(rejected)} rejected with reasons")

@@ -36,7 +36,7 @@ from flocking_ros.adapter import (
     to_stamp,
 )
 from flocking_ros.throttle import RateLimitedLog
-from flocking_ros.trial_tag import node_skew_error
+from flocking_ros.trial_tag import skew_error
 
 from .contact import RobotContact
 from .errors import TrialError
@@ -70,6 +70,7 @@ class CycleDriver:
         self.truth = GroundTruth(node, self.dt_ns)
         self.contact = RobotContact(node, robots)
         self.refused = RateLimitedLog(node.get_logger().warning)
+        self.max_skew = float(node.get_parameter("max_stamp_skew").value)  # s (read-only)
         self.listeners: list[PoseListener] = []  # e.g. the driving repositioner: every /robot_poses message
         self.book: TrialBook | None = None
         self.goal_handle: Any = None
@@ -154,7 +155,7 @@ class CycleDriver:
 
     def _on_poses(self, msg: PoseArray) -> None:
         stamp = stamp_ns(msg.header.stamp)
-        skew = node_skew_error(self.node, stamp)
+        skew = skew_error(stamp, self.node.get_clock().now().nanoseconds, self.max_skew)
         if skew:
             self.refused.emit(f"refused a frame on {ROBOT_POSES}: {skew}")
             return

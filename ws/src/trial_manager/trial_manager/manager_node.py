@@ -111,7 +111,7 @@ class TrialManager(Node):
             "0 = never; only robots heard from since start-up)", 0.0, 3600.0))
         self.declare_parameter("max_stamp_skew", MAX_STAMP_SKEW, float_range(
             "refuse (and count) /robot_poses frames stamped further than this many s from this node's clock",
-            0.1, 1e6))
+            0.1, 1e6, read_only=True))
         self.declare_parameter("lost_timeout", 1.0, float_range(
             "fail a working robot the pose source has not seen for this many s of frame time (cause lost)", 0.05,
             600.0))
