@@ -37,7 +37,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray
 from rclpy.node import Node
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import Image
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
@@ -52,8 +52,6 @@ from flocking_core.world.warm import warm_sensing
 from flocking_interfaces.msg import CycleGo
 from flocking_ros.adapter import (
     CYCLE_GO,
-    FRAMES,
-    FRAMES_RELIABLE,
     NS_PER_S,
     QUIET_PUB,
     QUIET_SUB,
@@ -64,12 +62,13 @@ from flocking_ros.adapter import (
     poses_from_pose_array,
     stamp_ns,
 )
-from flocking_ros.image_io import image_from_msg, image_to_msg
+from flocking_ros.image_io import image_to_msg
 from flocking_ros.sensing_io import SensingPublisher
 from flocking_ros.spin import run_node
 
 from .annotate import annotate
 from .diagnostics import TrackerStats
+from .intake import CameraTopics
 from .parameters import declare_parameters, tracker_config
 from .pipeline import FrameResult, TrackingPipeline, sensing_poses
 from .release import SensingRelease
@@ -102,7 +101,6 @@ class TrackerNode(Node):
         self.reset_requested = False
         self.last_init: np.ndarray | None = None  # the previous init_topic poses
         self.pending_init: np.ndarray | None = None  # start poses, applied at the next frame's time
-        self.camera_info_error = ""
         self.release: SensingRelease[FrameResult] = SensingRelease(str(value("sensing_gate").value))
         self._create_io()
         self.get_logger().info(f"tracking {self.n} robots in {self.world.name}, markers "
@@ -136,32 +134,13 @@ class TrackerNode(Node):
                 self.get_logger().error(f"cannot open video source '{source}': every read is refused")
             self.create_timer(1.0 / float(self.get_parameter("rate").value), self._on_capture)
         else:
-            qos = FRAMES_RELIABLE if self.get_parameter("reliable_frames").value else FRAMES
-            self.create_subscription(Image, "/camera/image_raw", self._on_image, qos, event_callbacks=QUIET_SUB)
-            self.create_subscription(CameraInfo, "/camera/camera_info", self._on_camera_info, qos,
-                                     event_callbacks=QUIET_SUB)
+            self.camera_topics = CameraTopics(self, self.calibration, self.track, self._refuse,
+                                              bool(self.get_parameter("reliable_frames").value))
         self.pose_array = PoseArray()
         self.pose_array.header.frame_id = "world"
         self.create_timer(1.0, self._publish_diagnostics)
 
     # ------------------------------------------------------------------ inputs
-    def _on_image(self, msg: Image) -> None:
-        stamp = stamp_ns(msg.header.stamp)
-        try:
-            image = image_from_msg(msg)
-        except ValueError as error:
-            self._refuse(str(error))
-            return
-        self.track(image, stamp)
-
-    def _on_camera_info(self, msg: CameraInfo) -> None:
-        cal = self.calibration
-        if cal is not None and (msg.width, msg.height) != (cal.width, cal.height):
-            self.camera_info_error = (f"camera_info is {msg.width}x{msg.height}, "
-                                      f"the calibration {cal.width}x{cal.height}")
-        else:
-            self.camera_info_error = ""
-
     def _on_capture(self) -> None:
         if self.capture is None:
             return
@@ -199,9 +178,6 @@ class TrackerNode(Node):
     # ------------------------------------------------------------------ one frame
     def track(self, image: np.ndarray, stamp: int) -> FrameResult | None:
         """Track one frame captured at ``stamp`` (ns) and publish its outputs; return the result."""
-        if self.camera_info_error:
-            self._refuse(self.camera_info_error)
-            return None
         t = stamp / NS_PER_S
         if self.pending_init is not None:
             self.pipeline.reset(self.pending_init, t)
