@@ -12,10 +12,14 @@ others' range/bearing and IR (for at most the tracker's ``coast_s``); a LOST rob
 out of the others' sensing (parked far outside every sensor's reach). A bad frame (wrong dtype, shape
 or size, a detector error) gives no sensing at all and leaves the tracks untouched.
 
-Initialisation from detections (``reset_from_detections``, for a real lab): exactly ``robots``
-detections are needed; in ArUco mode robot k is the marker with id k (ids 0..robots-1, each once); in
-position mode the robots are numbered in order of increasing world x (ties by y), so the operator
-lines robots 0..n-1 up along +x before a trial.
+Initialisation from detections (``reset_from_detections``, for a real lab; rule in ``initial_order``):
+- ArUco mode: robot k is the marker with id k. Ids outside 0..robots-1 (a calibration target left on the
+  floor, another lab's robot) are ignored and reported; a robot whose id is not in view starts LOST and is
+  picked up as soon as its id shows. No reset is needed: the first frame with an id of a robot initialises
+  the tracks by itself.
+- Position mode (identical markers): exactly ``robots`` detections are needed, and the robots are numbered
+  in order of increasing world x: the operator lines robots 0..n-1 up along +x before the first trial, at
+  least ``ORDER_GAP`` apart in x, so that no two can be confused; otherwise the reset fails and says which.
 """
 from __future__ import annotations
 
@@ -69,21 +73,63 @@ def sensing_poses(frame: FrameResult) -> np.ndarray:
     return poses
 
 
-def initial_order(detections: np.ndarray, ids: np.ndarray | None, robots: int) -> np.ndarray:
+ORDER_GAP = 0.05  # m: the least x gap between neighbours when position markers are numbered by x
+
+
+@dataclass(frozen=True)
+class Initialisation:
+    """The outcome of initialising the tracks from one frame (world m, rad; NaN rows: robots not in view)."""
+
+    poses: np.ndarray
+    detections: int
+    ignored_ids: tuple[int, ...] = ()
+    missing: tuple[int, ...] = ()
+
+    def describe(self) -> str:
+        """Return a few lines for the operator: the numbering, the ignored markers and the robots not seen."""
+        lines = [f"tracks initialised from {self.detections} detections:"]
+        for k, (x, y, heading) in enumerate(self.poses):
+            lines.append(f"  robot {k}: " + ("not in view (LOST until its marker shows)" if np.isnan(x) else
+                                             f"x {x:.3f} m, y {y:.3f} m, heading {np.degrees(heading):.1f} deg"))
+        if self.ignored_ids:
+            lines.append(f"  ignored marker ids (not robots 0..{len(self.poses) - 1}): "
+                         f"{', '.join(map(str, self.ignored_ids))}")
+        return "\n".join(lines)
+
+
+def initial_order(detections: np.ndarray, ids: np.ndarray | None, robots: int) -> Initialisation:
     """Return the start poses (robots, 3) from one frame's detections (module doc's rule); ValueError if unclear."""
     detections = np.asarray(detections, dtype=np.float64).reshape(-1, 3)
-    if detections.shape[0] != robots:
-        raise ValueError(f"need exactly {robots} detections to initialise, got {detections.shape[0]}")
     if ids is not None:
-        ids = np.asarray(ids, dtype=np.int64)
-        if sorted(ids.tolist()) != list(range(robots)):
-            raise ValueError(f"need marker ids 0..{robots - 1} once each, got {sorted(ids.tolist())}")
-        order = np.argsort(ids)
-    else:
-        order = np.lexsort((detections[:, 1], detections[:, 0]))
+        return _order_by_id(detections, np.asarray(ids, dtype=np.int64).reshape(-1), robots)
+    if detections.shape[0] != robots:
+        raise ValueError(f"need exactly {robots} detections to number identical markers, got {detections.shape[0]}")
+    order = np.argsort(detections[:, 0], kind="stable")
     poses = detections[order].copy()
+    gaps = np.diff(poses[:, 0])
+    if gaps.size and gaps.min() < ORDER_GAP:
+        k = int(np.argmin(gaps))
+        raise ValueError(f"robots at x {poses[k, 0]:.3f} m and {poses[k + 1, 0]:.3f} m are less than {ORDER_GAP} m "
+                         "apart in x: line robots 0..n-1 up along +x so that the numbering by x is clear")
     poses[np.isnan(poses[:, 2]), 2] = 0.0
-    return poses
+    return Initialisation(poses, robots)
+
+
+def _order_by_id(detections: np.ndarray, ids: np.ndarray, robots: int) -> Initialisation:
+    """Robot k = the marker with id k; ids outside 0..robots-1 ignored; robots not seen get a NaN row."""
+    inside = (ids >= 0) & (ids < robots)
+    ignored = tuple(sorted(set(ids[~inside].tolist())))
+    seen = ids[inside]
+    if not seen.size:
+        raise ValueError(f"no marker of robots 0..{robots - 1} in view (ids seen: {sorted(ids.tolist())})")
+    values, counts = np.unique(seen, return_counts=True)
+    if counts.max() > 1:
+        raise ValueError(f"marker id(s) {values[counts > 1].tolist()} seen more than once: one tag per robot")
+    poses = np.full((robots, 3), np.nan)
+    poses[seen] = detections[inside]
+    poses[seen[np.isnan(poses[seen, 2])], 2] = 0.0
+    missing = tuple(int(k) for k in np.setdiff1d(np.arange(robots), seen))
+    return Initialisation(poses, int(detections.shape[0]), ignored, missing)
 
 
 class TrackingPipeline:
@@ -97,6 +143,7 @@ class TrackingPipeline:
         self.width = width  # pixels: the calibration's image size (0 = not checked)
         self.height = height
         self.tracker: PositionTracker | None = None
+        self.initialisation: Initialisation | None = None  # set when a frame initialised the tracks itself
         self.last_error = ""
 
     @property
@@ -105,26 +152,34 @@ class TrackingPipeline:
         return self.tracker is not None
 
     def reset(self, poses: np.ndarray, t: float) -> None:
-        """Start the tracks at ``poses`` (robots, 3) world, time ``t`` (s)."""
+        """Start the tracks at ``poses`` (robots, 3) world, time ``t`` (s); a NaN row starts that track LOST."""
         poses = np.asarray(poses, dtype=np.float64)
-        if poses.shape != (self.robots, 3) or not np.all(np.isfinite(poses)):
-            raise ValueError(f"start poses must be finite, shape ({self.robots}, 3), got {poses.shape}")
+        if poses.shape != (self.robots, 3) or not np.isfinite(poses).all(axis=1).any():
+            raise ValueError(f"start poses must have shape ({self.robots}, 3) with a finite row, got {poses.shape}")
         self.tracker = PositionTracker(poses, self.config, t0=t)
 
-    def reset_from_detections(self, image: np.ndarray, t: float) -> np.ndarray:
-        """Start the tracks from the detections in ``image`` (module doc); return the poses or raise ValueError."""
+    def reset_from_detections(self, image: np.ndarray, t: float) -> Initialisation:
+        """Start the tracks from the detections in ``image`` (module doc); return the outcome or raise ValueError."""
         detections, ids = self.detector(check_frame(image, self.width, self.height))
-        poses = initial_order(detections, ids, self.robots)
-        self.reset(poses, t)
-        return poses
+        start = initial_order(detections, ids, self.robots)
+        self.reset(start.poses, t)
+        return start
 
     def process(self, image: object, t: float) -> FrameResult:
-        """Track one frame captured at ``t`` (s); a refused frame gives ``error`` and no sensing."""
-        if self.tracker is None:
-            return self._refused(t, "not initialised: no start poses yet (reposition or ~/reset)")
+        """Track one frame captured at ``t`` (s); a refused frame gives ``error`` and no sensing.
+
+        In ArUco mode the first frame showing a robot's id initialises the tracks (``initialisation``).
+        """
+        self.initialisation = None
         try:
             detections, ids = self.detector(check_frame(image, self.width, self.height))
             detections = np.asarray(detections, dtype=np.float64).reshape(-1, 3)
+            if self.tracker is None:
+                if ids is None:
+                    return self._refused(t, "not initialised: no start poses yet (reposition or ~/reset)")
+                self.initialisation = initial_order(detections, ids, self.robots)
+                self.reset(self.initialisation.poses, t)
+            assert self.tracker is not None
             frame = self.tracker.update(t, detections, ids)  # ValueError on a frame older than the last
         except ValueError as error:
             return self._refused(t, str(error))

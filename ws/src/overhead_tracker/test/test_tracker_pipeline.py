@@ -9,7 +9,6 @@ from flocking_core.vision.camera import Calibration, CameraModel
 from flocking_core.vision.detect import make_detector
 from flocking_core.vision.render import RenderConfig, Renderer
 from flocking_core.vision.track import COASTING, LOST, TRACKED, TrackerConfig
-from flocking_core.world.geometry import start_poses
 from flocking_core.world.layout import with_robot_count
 from overhead_tracker.annotate import annotate
 from overhead_tracker.diagnostics import ERROR, OK, WARN, TrackerStats
@@ -75,17 +74,56 @@ def test_only_tracked_robots_get_sensing_and_lost_ones_are_parked() -> None:
 
 def test_initial_order_rules() -> None:
     shuffled = POSES[[2, 0, 1]]
-    assert np.array_equal(initial_order(shuffled, None, 3), POSES)  # by x
-    assert np.array_equal(initial_order(shuffled, np.array([1, 2, 0]), 3), POSES[[1, 2, 0]])  # by id
+    assert np.array_equal(initial_order(shuffled, None, 3).poses, POSES)  # identical markers: numbered by x
+    by_id = initial_order(shuffled, np.array([1, 2, 0]), 3)
+    assert np.array_equal(by_id.poses, POSES[[1, 2, 0]]) and by_id.missing == () and by_id.ignored_ids == ()
     no_heading = shuffled.copy()
     no_heading[:, 2] = np.nan
-    assert np.all(initial_order(no_heading, None, 3)[:, 2] == 0.0)
+    assert np.all(initial_order(no_heading, None, 3).poses[:, 2] == 0.0)
     with pytest.raises(ValueError, match="exactly 3"):
         initial_order(POSES[:2], None, 3)
-    with pytest.raises(ValueError, match="ids 0..2"):
+    close = POSES.copy()
+    close[1, 0] = close[0, 0] + 0.01  # two robots side by side across x: which is which?
+    with pytest.raises(ValueError, match=r"less than 0.05 m apart in x"):
+        initial_order(close, None, 3)
+    with pytest.raises(ValueError, match="more than once"):
         initial_order(POSES, np.array([0, 0, 1]), 3)
+    with pytest.raises(ValueError, match="no marker of robots 0..2"):
+        initial_order(POSES, np.array([7, 12, 30]), 3)
     with pytest.raises(ValueError, match="8-bit"):
         check_frame(None)
+
+
+def test_aruco_ids_outside_the_robots_are_ignored_and_unseen_robots_start_lost() -> None:
+    target = np.array([[4.0, 4.0, 0.0], [4.5, 4.0, 0.0]])  # a calibration target's tags, ids 20 and 21
+    start = initial_order(np.vstack([POSES[[0, 2]], target]), np.array([0, 2, 20, 21]), 3)
+    assert start.ignored_ids == (20, 21) and start.missing == (1,) and np.isnan(start.poses[1]).all()
+    text = start.describe()
+    assert "robot 1: not in view" in text and "20, 21" in text and "robot 2: x 3.000 m" in text
+
+
+class IdStandIn:
+    """An ArUco-like detector: the test's world detections and their ids."""
+
+    def __init__(self, detections: np.ndarray, ids: np.ndarray) -> None:
+        self.detections, self.ids = detections, ids
+
+    def __call__(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.detections, self.ids
+
+
+def test_aruco_mode_initialises_itself_from_the_ids() -> None:
+    detector = IdStandIn(np.vstack([POSES[[0, 2]], [[4.0, 4.0, 0.0]]]), np.array([0, 2, 40]))
+    pipe = TrackingPipeline(3, detector, TrackerConfig())
+    first = pipe.process(IMAGE, 0.0)  # no reset, no start poses: the ids say who is who
+    assert first.error == "" and pipe.initialised and pipe.initialisation is not None
+    assert first.state.tolist() == [TRACKED, LOST, TRACKED] and first.extra == 1  # id 40 ignored
+    assert np.allclose(first.poses[[0, 2]], POSES[[0, 2]])
+    detector.detections, detector.ids = POSES.copy(), np.array([0, 1, 2])  # robot 1 comes into view
+    later = pipe.process(IMAGE, 0.1)
+    assert later.state.tolist() == [TRACKED] * 3 and np.allclose(later.poses, POSES) and pipe.initialisation is None
+    nothing = TrackingPipeline(3, IdStandIn(np.zeros((1, 3)), np.array([9])), TrackerConfig()).process(IMAGE, 0.0)
+    assert "no marker of robots 0..2" in nothing.error and not nothing.sensed.any()
 
 
 @pytest.mark.parametrize("mode", ["position", "aruco"])
@@ -94,13 +132,13 @@ def test_rendered_frame_round_trip(mode: str) -> None:
     world = with_robot_count("obs1", 5)
     camera = CameraModel.default(world.arena_side)
     cal = Calibration.from_camera(camera)
-    truth = start_poses(world, robot, 3)
-    frame = Renderer(world, robot, camera, RenderConfig(marker_mode=mode, seed=1)).render(truth, frame=0)
+    truth = np.column_stack([1.0 + 0.6 * np.arange(5), [1.0, 1.8, 1.2, 2.0, 1.4], [0.0, 1.0, -2.0, 2.5, -0.5]])
+    frame = Renderer(world, robot, camera, RenderConfig(marker_mode=mode, seed=1)).render(truth[::-1], frame=0)
     assert frame is not None
     pipe = TrackingPipeline(5, make_detector(mode, cal), width=cal.width, height=cal.height)
-    poses = pipe.reset_from_detections(frame, 0.0)  # robots by x (position) or by id (aruco)
-    order = np.lexsort((truth[:, 1], truth[:, 0])) if mode == "position" else np.arange(5)
-    assert np.abs(poses[:, :2] - truth[order, :2]).max() < 0.01
+    start = pipe.reset_from_detections(frame, 0.0)  # robots by x (position) or by id (aruco: rendered reversed)
+    order = np.arange(5) if mode == "position" else np.arange(5)[::-1]
+    assert np.abs(start.poses[:, :2] - truth[order, :2]).max() < 0.01
     result = pipe.process(frame, 1 / 30)
     assert result.sensed.all() and np.abs(result.poses[:, :2] - truth[order, :2]).max() < 0.01
     drawn = annotate(frame, cal, result.poses, np.array([TRACKED, COASTING, LOST, TRACKED, TRACKED]))

@@ -1,10 +1,11 @@
 """Tracking robots by position: identities kept from frame to frame, never silently swapped.
 
 World frame REP-103 (metres, radians). Each of the n robots has one track, initialised from the trial's
-known start poses. Per frame, each active track (TRACKED or COASTING) predicts its position with constant
-velocity, and the detections are assigned to the active tracks by ``scipy.optimize.linear_sum_assignment``
-on the distance to the prediction; a pair farther apart than ``gate_m`` is never made. In ArUco mode
-(``ids`` given) a detection with id k goes to track k directly, if within the gate grown by
+known start poses (a row of NaN: that robot's track starts LOST, e.g. an ArUco id not yet seen). Per
+frame, each active track (TRACKED or COASTING) predicts its position with constant velocity, and the
+detections are assigned to the active tracks by ``scipy.optimize.linear_sum_assignment`` on the distance
+to the prediction; a pair farther apart than ``gate_m`` is never made. In ArUco mode (``ids`` given) a
+detection with id k goes to track k directly, if within the gate grown by
 ``max_speed`` times the time since track k was last seen (any distance when track k is LOST).
 
 A track without a detection COASTS (its pose is the prediction) for up to ``coast_s`` and is then LOST
@@ -94,16 +95,19 @@ class PositionTracker:
 
     def __init__(self, initial_poses: np.ndarray, config: TrackerConfig | None = None, t0: float = 0.0) -> None:
         poses = np.asarray(initial_poses, dtype=float)
-        if poses.ndim != 2 or poses.shape[1] != 3 or poses.shape[0] < 1 or not np.isfinite(poses).all():
-            raise ValueError(f"initial_poses must be a finite (n, 3) array, got shape {poses.shape}")
+        if poses.ndim != 2 or poses.shape[1] != 3 or poses.shape[0] < 1:
+            raise ValueError(f"initial_poses must be an (n, 3) array, got shape {poses.shape}")
+        unknown = ~np.isfinite(poses[:, :2]).all(axis=1)  # a robot not seen at the start: its track starts LOST
+        if unknown.all() or not np.isfinite(poses[~unknown, 2]).all():
+            raise ValueError("initial_poses must have at least one finite row, and a finite heading in each")
         self.config = config or TrackerConfig()
         self.n = poses.shape[0]
-        self.position = poses[:, :2].copy()  # last measured (m)
+        self.position = np.where(unknown[:, None], 0.0, poses[:, :2])  # last measured (m)
         self.velocity = np.zeros((self.n, 2))  # smoothed (m/s)
-        self.heading = poses[:, 2].copy()
+        self.heading = np.where(unknown, 0.0, poses[:, 2])
         self.seen = np.full(self.n, float(t0))  # time of the last detection (s)
         self.hits = np.full(self.n, self.config.min_hits)
-        self.lost = np.zeros(self.n, dtype=bool)
+        self.lost = unknown.copy()
         self.t = float(t0)
         self.extra_total = 0
 
