@@ -21,6 +21,7 @@ from flock_cli import (
     robot_cli,
     shm_cli,
     study_cli,
+    tracker_cli,
     trial_cli,
 )
 from flock_cli.containers import cli as containers_cli
@@ -33,8 +34,8 @@ from flocking_ros.security import security_refusal
 
 USER_ERRORS: tuple[type[BaseException], ...] = (ParameterError, WorldError, StoreError, ValueError, OSError)
 # the order ``flock --help`` lists
-COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, robot_cli, containers_cli, protocol_cli, calibrate_cli,
-            study_cli, shm_cli)
+COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, tracker_cli, robot_cli, containers_cli, protocol_cli,
+            calibrate_cli, study_cli, shm_cli)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -20,7 +20,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 from flock_cli.options import FORMATTER, add_graph_options, add_ld_options, check_world, graph_config, load_trial_params
 from flock_cli.signals import Terminated
@@ -84,14 +84,17 @@ def cmd_up(args: argparse.Namespace) -> int:
         graph.stop()
 
 
-def supervise(graph: Graph, program: str) -> int:
-    """Watch ``graph`` (its supervisor restarts what exits) until interrupted; 1 when a process was given up."""
+def supervise(graph: Graph, program: str, wait: Callable[[float], object] = time.sleep) -> int:
+    """Watch ``graph`` (its supervisor restarts what exits) until interrupted; 1 when a process was given up.
+
+    ``wait(s)`` passes the time between checks (e.g. spinning a client that reports on the graph).
+    """
     while True:
         lost = graph.given_up()
         if lost:
             print(f"{program}: {', '.join(lost)} keep(s) failing at start-up; stopping", file=sys.stderr)
             return 1
-        time.sleep(0.5)
+        wait(0.5)
 
 
 def trial_errors() -> tuple[type[BaseException], ...]:

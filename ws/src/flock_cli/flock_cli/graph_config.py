@@ -33,6 +33,7 @@ class GraphConfig:
     camera: dict[str, Any] = field(default_factory=dict)  # more ROS parameters of the synthetic camera (tracker)
     camera_source: str = ""  # a real camera (cv2.VideoCapture device, file or URL): no simulator, wall clock
     calibration: str = ""  # the real camera's calibration YAML (flock calibrate), with camera_source
+    tracker: dict[str, Any] = field(default_factory=dict)  # more ROS parameters of the tracker (settings file, flags)
     foxglove_port: int = -1  # >= 0: run the live view (lab_view) with a Foxglove server on this port (0 = any)
     worlds_dir: str = ""  # world files goals may name ('' = the folder of ``world`` when it is a file, else none)
 

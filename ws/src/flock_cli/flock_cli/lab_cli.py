@@ -8,8 +8,11 @@ SIGTERM or SIGHUP:
                           with ``--sensing tracker`` the synthetic camera and the tracker;
   3. ``trial_manager``     the trial manager.
 With ``--camera-source SRC --calibration CAL.yaml`` (a real lab) there is no simulator: the tracker
-reads the real camera, every node runs on the wall clock (nothing publishes ``/clock``) and the trial
-manager drives the robots to their start poses between trials.
+reads the real camera at its own rate (a video file plays at its fps with its timestamps), every node
+runs on the wall clock (nothing publishes ``/clock``) and the trial manager drives the robots to their
+start poses between trials. ``--tracker-config`` sets every tracker parameter from one YAML file, and
+``--marker-mode``, ``--marker-height``, ``--camera-rate``, ``--at-end`` override it. While a tracker runs,
+each change of its diagnostics level is printed (a camera that stops, a video file's end).
 The workstation's processes are super clients of the server (they see the whole graph: the trial
 manager and ``TrialClient`` count every robot's endpoints); the robots are plain clients. ``--discovery
 static --peers H1,H2`` uses unicast static peers instead (range LOCALHOST, so nothing goes out by
@@ -22,6 +25,7 @@ import argparse
 import os
 import socket
 import sys
+from typing import TYPE_CHECKING
 
 from flock_cli.discovery import (
     DEFAULT_PORT,
@@ -34,6 +38,9 @@ from flock_cli.discovery import (
 from flock_cli.graph_cli import supervise
 from flock_cli.options import FORMATTER, add_graph_options, check_world, graph_config
 from flock_cli.signals import Terminated
+
+if TYPE_CHECKING:
+    from flock_cli.graph import Graph
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -55,6 +62,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="a real lab: the tracker reads this camera (cv2.VideoCapture device index, file or URL); no "
                      "simulator, wall clock, robots driven between trials (needs --calibration)")
     lab.add_argument("--calibration", default="", metavar="CAL.yaml", help="the camera's calibration (flock calibrate)")
+    add_tracker_options(lab)
     lab.add_argument("--local-robots", action="store_true", help="run the LD nodes here too (a one-machine check)")
     lab.add_argument("--record-dir", default="", help="record each trial as an MCAP bag here (+ results.jsonl)")
     lab.add_argument("--log-dir", default="", help="each process's output to <name>.log here (default: inherited)")
@@ -63,6 +71,35 @@ def register(sub: argparse._SubParsersAction) -> None:
                      "(0 = Fast DDS's 3 s)")
     add_graph_options(lab)
     lab.set_defaults(func=cmd_lab, mode="realtime", watchdog=0.3)
+
+
+def add_tracker_options(lab: argparse.ArgumentParser) -> None:
+    """Add the tracker's options: a settings file and the camera-side flags that override it."""
+    lab.add_argument("--tracker-config", default="", metavar="TRACKER.yaml",
+                     help="every tracker parameter in one YAML file (`flock tracker params` writes a full one)")
+    lab.add_argument("--marker-mode", choices=("position", "aruco"), default=None,
+                     help="the robots' markers (default: the settings file's, else position)")
+    lab.add_argument("--marker-height", type=float, default=None, metavar="M",
+                     help="height of the markers above the floor, m (the robots' tops; default: the file's, else 0)")
+    lab.add_argument("--camera-rate", type=float, default=None, metavar="HZ",
+                     help="with --camera-source: 0 = the source's own rate (a file plays at its fps, with its "
+                     "timestamps), > 0 asks the device for it or plays a file at it")
+    lab.add_argument("--at-end", choices=("stop", "loop"), default=None,
+                     help="with a video file as --camera-source: stop at its end (the default) or loop it")
+
+
+def tracker_settings(args: argparse.Namespace) -> dict[str, object]:
+    """Return the tracker parameters of ``--tracker-config`` overridden by the flags given (checked)."""
+    from overhead_tracker.settings import ParameterTable, check_value, load_settings
+
+    values: dict[str, object] = dict(load_settings(args.tracker_config)) if args.tracker_config else {}
+    table = ParameterTable().declared
+    flags = {"marker_mode": args.marker_mode, "marker_height": args.marker_height, "rate": args.camera_rate,
+             "at_end": args.at_end}
+    for name, value in flags.items():
+        if value is not None:
+            values[name] = check_value(name, value, table[name], f"--{name.replace('_', '-')}")
+    return values
 
 
 def lab_discovery(args: argparse.Namespace) -> tuple[str, dict[str, str], dict[str, str], str]:
@@ -115,6 +152,7 @@ def cmd_lab(args: argparse.Namespace) -> int:
     config.env, config.ld_env, config.include_ld = env, robot_env, args.local_robots
     config.discovery_server, config.log_dir = server, args.log_dir
     config.extra_sim = {"time_scale": args.time_scale} if args.time_scale != 1.0 else {}
+    config.tracker = tracker_settings(args)
     if args.camera_source:
         if not args.calibration or not os.path.isfile(args.calibration):
             raise ValueError(f"--camera-source needs --calibration CAL.yaml (flock calibrate), got "
@@ -125,6 +163,8 @@ def cmd_lab(args: argparse.Namespace) -> int:
     try:
         robots = _wait_workstation(args)
         _print_robot_commands(args, robots, robot_option, server)
+        if args.camera_source or args.sensing == "tracker":
+            return _supervise_with_tracker(graph)
         return supervise(graph, "flock lab")
     except KeyboardInterrupt as stop:
         print("flock lab: stopping", file=sys.stderr)
@@ -133,6 +173,21 @@ def cmd_lab(args: argparse.Namespace) -> int:
         return 0
     finally:
         graph.stop()
+
+
+def _supervise_with_tracker(graph: Graph) -> int:
+    """Supervise ``graph`` and print every change of the tracker's diagnostics level (e.g. a video's end)."""
+    from overhead_tracker.client import TrackerClient, TrackerStatus
+
+    last = ["OK"]
+
+    def report(status: TrackerStatus) -> None:
+        if status.level != last[0]:
+            print(f"flock lab: overhead_tracker {status.level}: {status.message}", file=sys.stderr, flush=True)
+            last[0] = status.level
+
+    with TrackerClient(on_status=report) as client:
+        return supervise(graph, "flock lab", lambda seconds: client.spin_until(lambda: False, timeout=seconds))
 
 
 def _wait_workstation(args: argparse.Namespace, timeout: float = 120.0) -> int:

@@ -6,7 +6,8 @@ time at 1/dt Hz) and the tracker (``overhead_tracker.tracker_node``: frames in, 
 ``/robot_poses`` out, released by the trial manager's go), and the simulator publishes physics only. The
 simulated camera is monochrome (mono8, a third of a colour frame's bytes) and its frames reliable (both ends on
 one machine can afford repairs). The camera's exact floor calibration is written before either starts (the
-tracker needs it at start-up). With ``foxglove_port`` >= 0 the live view (``lab_view``) runs too.
+tracker needs it at start-up). ``GraphConfig.tracker`` (a settings file, ``flock lab``'s camera options) sets
+more of the tracker's parameters. With ``foxglove_port`` >= 0 the live view (``lab_view``) runs too.
 """
 from __future__ import annotations
 
@@ -44,17 +45,19 @@ def lab_commands(config: GraphConfig, robots: int, sim: dict[str, Any]) -> dict[
     commands: dict[str, list[str]] = {}
     common = {"use_sim_time": not config.camera_source, "world": config.world}
     if config.camera_source:
-        params = dict(common, robots=robots, calibration=config.calibration, source=config.camera_source,
-                      rate=1.0 / config.dt, marker_mode=config.camera.get("marker_mode", "position"))
+        params = dict(config.tracker, **common, robots=robots, calibration=config.calibration,
+                      source=config.camera_source)
         commands["overhead_tracker"] = [python, "-m", "overhead_tracker.tracker_node", *ros_args(params)]
     elif config.sensing == "tracker":
         camera = dict(CAMERA_DEFAULTS, **config.camera)
+        if "marker_mode" in config.tracker:  # the synthetic camera draws the markers the tracker expects
+            camera["marker_mode"] = config.tracker["marker_mode"]
         calibration = write_calibration(config.world, camera)
         lockstep = config.mode == "lockstep"
         camera_params = dict(common, **camera, rate=1.0 / config.dt, trigger="poses" if lockstep else "timer",
                              reliable=True, mono=True)
-        tracker_params = dict(common, robots=robots, calibration=str(calibration), reliable_frames=True,
-                              marker_mode=camera["marker_mode"], camera_timeout=5.0 if lockstep else 1.0)
+        tracker_params = dict(dict(config.tracker, camera_timeout=5.0 if lockstep else 1.0), **common, robots=robots,
+                              calibration=str(calibration), reliable_frames=True, marker_mode=camera["marker_mode"])
         if "robot_model" in sim:
             camera_params["robot_model"] = tracker_params["robot_model"] = sim["robot_model"]
         commands["overhead_camera"] = [python, "-m", "swarm_sim.camera_node", *ros_args(camera_params)]

@@ -2,7 +2,8 @@
 
 Latency is measured from a frame's capture stamp to the moment its sensing went out (s, on the
 clock the stamps use). ``status`` gives a diagnostic level (OK 0, WARN 1, ERROR 2), a message and
-key/value pairs for ``diagnostic_msgs/DiagnosticStatus``.
+key/value pairs for ``diagnostic_msgs/DiagnosticStatus``. A video file that has ended is STALE (3) with
+its ending as the message, from then on: the source has nothing more to give, which is not a fault.
 """
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import numpy as np
 
 from flocking_core.vision.track import COASTING, LOST
 
-OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
+OK, WARN, ERROR, STALE = 0, 1, 2, 3  # diagnostic_msgs/DiagnosticStatus levels
 WINDOW = 300  # frames kept for the rate and latency statistics
 
 
@@ -30,6 +31,7 @@ class TrackerStats:
         self.coasting = 0
         self.lost = 0
         self.detections = 0
+        self.ended = ""  # why the source will give no more frames (a video file at its end), '' while it may
 
     def frame(self, now: float, error: str = "", state: np.ndarray | None = None, detections: int = 0,
               extra: int = 0) -> None:
@@ -46,6 +48,10 @@ class TrackerStats:
             self.lost = int(np.count_nonzero(state == LOST))
         self.detections = detections
         self.extra += extra
+
+    def end(self, message: str) -> None:
+        """Record that the source has ended (``message`` says how); diagnostics are STALE from now on."""
+        self.ended = message
 
     def latency(self, seconds: float) -> None:
         """Record one frame's capture-to-sensing latency (s)."""
@@ -67,6 +73,8 @@ class TrackerStats:
             "detections": str(self.detections), "extra_detections": str(self.extra),
             "coasting_tracks": str(self.coasting), "lost_tracks": str(self.lost), "last_error": self.last_error,
         }
+        if self.ended:
+            return STALE, self.ended, values
         if not self.arrivals or now - self.arrivals[-1] > self.camera_timeout:
             return ERROR, f"no frame for more than {self.camera_timeout:g} s (camera stopped?)", values
         if self.last_error:

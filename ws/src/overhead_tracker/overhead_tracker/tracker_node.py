@@ -1,10 +1,11 @@
 """``overhead_tracker`` node: camera frames -> tracked poses and every robot's emulated sensing.
 
-Input: ``/camera/image_raw`` (sensor_msgs/Image bgr8, rgb8 or mono8) + ``/camera/camera_info``
-(sensor QoS) from any camera driver, or, with parameter ``source`` set, frames read by
-``cv2.VideoCapture`` at ``rate``. The ``calibration`` YAML (camera_info layout plus the floor
-homography, see ``flocking_core.vision.camera``) is required: without one, or with a frame or a
-camera_info of another size, every frame is refused (log, diagnostics) and nothing is published.
+Input: a camera driver's topics (``overhead_tracker.intake``), or, with parameter ``source`` set, frames
+read in this process by ``cv2.VideoCapture`` at the source's own rate (``overhead_tracker.video``: a file
+plays with its timestamps and ends cleanly: one log line, diagnostics STALE). The ``calibration``
+YAML (camera_info layout plus the floor homography, see ``flocking_core.vision.camera``) is required:
+without one, or with a frame or a camera_info of another size, every frame is refused (log,
+diagnostics) and nothing is published.
 
 Per frame (``overhead_tracker.pipeline``): detection, world coordinates, tracking, then ``/robot_poses``
 (PoseArray, world frame, robot k = pose k; a LOST robot's pose is NaN: the poses the trial manager scores from,
@@ -21,9 +22,10 @@ its cycle (``overhead_tracker.release``): robots get sensing only while a trial 
 Start poses: a PoseArray on ``init_topic`` (the simulator's ``/sim/poses``) initialises the tracks
 when there are none yet, or when some robot's pose jumped by more than ``reinit_jump`` since the
 previous message there (a reposition: a new trial), at the next frame's capture time; the per-cycle
-ground truth in between is never used. In a real lab ``~/reset`` (std_srvs/Trigger) initialises
-from the next frame's detections (rule in ``overhead_tracker.pipeline``). The sensing ``cycle``
-restarts at 0 with each initialisation.
+ground truth in between is never used. In a real lab ``~/reset`` (std_srvs/Trigger, ``flock tracker
+reset``) initialises the tracks from the newest frame's detections and answers with the outcome (the
+numbering, or why not); ArUco markers initialise the tracks by themselves (rules in
+``overhead_tracker.pipeline``). The sensing ``cycle`` restarts at 0 with each initialisation.
 """
 from __future__ import annotations
 
@@ -32,7 +34,6 @@ import sys
 import time
 from typing import Any
 
-import cv2
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray
@@ -52,6 +53,7 @@ from flocking_core.world.warm import warm_sensing
 from flocking_interfaces.msg import CycleGo
 from flocking_ros.adapter import (
     CYCLE_GO,
+    LATCHED,
     NS_PER_S,
     QUIET_PUB,
     QUIET_SUB,
@@ -69,9 +71,10 @@ from flocking_ros.spin import run_node
 from .annotate import annotate
 from .diagnostics import TrackerStats
 from .intake import CameraTopics
-from .parameters import declare_parameters, tracker_config
+from .parameters import declare_parameters, position_config, tracker_config
 from .pipeline import FrameResult, TrackingPipeline, sensing_poses
 from .release import SensingRelease
+from .video import VideoEnd, VideoSource
 
 
 class TrackerNode(Node):
@@ -89,8 +92,8 @@ class TrackerNode(Node):
             raise ValueError(f"marker_mode must be one of {', '.join(MARKER_MODES)}, got '{mode}'")
         self.calibration = self._load_calibration(str(value("calibration").value))
         cal = self.calibration
-        detector = make_detector(mode, cal, float(value("marker_height").value),
-                                   str(value("aruco_dictionary").value)) if cal else _no_calibration
+        detector = make_detector(mode, cal, float(value("marker_height").value), str(value("aruco_dictionary").value),
+                                 config=position_config(self)) if cal else _no_calibration
         self.pipeline = TrackingPipeline(self.n, detector, tracker_config(self), cal.width if cal else 0,
                                          cal.height if cal else 0)
         self.ir = IrCaster(self.world, self.robot)
@@ -98,7 +101,7 @@ class TrackerNode(Node):
         self.stats = TrackerStats(float(value("camera_timeout").value))
         self.cycle = 0  # sensing cycles since the tracks were initialised
         self.trial = 0  # the trial of the latest go (0: none yet, or the sensing gate 'always')
-        self.reset_requested = False
+        self.latest: tuple[np.ndarray, int, float] | None = None  # the newest frame: image, stamp ns, arrival (s)
         self.last_init: np.ndarray | None = None  # the previous init_topic poses
         self.pending_init: np.ndarray | None = None  # start poses, applied at the next frame's time
         self.release: SensingRelease[FrameResult] = SensingRelease(str(value("sensing_gate").value))
@@ -119,7 +122,8 @@ class TrackerNode(Node):
         self.sensing = SensingPublisher(self, self.n, self.robot)
         self.poses_pub = self.create_publisher(PoseArray, ROBOT_POSES, RELIABLE, event_callbacks=QUIET_PUB)
         self.create_subscription(CycleGo, CYCLE_GO, self._on_go, RELIABLE, event_callbacks=QUIET_SUB)
-        self.tracks_pub = self.create_publisher(String, "/tracker/tracks", RELIABLE, event_callbacks=QUIET_PUB)
+        # latched: `flock tracker status` started later still gets the newest tracks (a video that has ended)
+        self.tracks_pub = self.create_publisher(String, "/tracker/tracks", LATCHED, event_callbacks=QUIET_PUB)
         self.image_pub = self.create_publisher(Image, "/tracker/image_annotated", SENSOR, event_callbacks=QUIET_PUB)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE, event_callbacks=QUIET_PUB)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -127,12 +131,10 @@ class TrackerNode(Node):
         if init_topic:
             self.create_subscription(PoseArray, init_topic, self._on_init_poses, RELIABLE, event_callbacks=QUIET_SUB)
         source = str(self.get_parameter("source").value)
-        self.capture: cv2.VideoCapture | None = None
+        self.video: VideoSource | None = None
         if source:
-            self.capture = cv2.VideoCapture(int(source) if source.isdigit() else source)
-            if not self.capture.isOpened():
-                self.get_logger().error(f"cannot open video source '{source}': every read is refused")
-            self.create_timer(1.0 / float(self.get_parameter("rate").value), self._on_capture)
+            self.video = VideoSource(self, source, float(self.get_parameter("rate").value), self.track, self._refuse,
+                                     self._on_video_end, str(self.get_parameter("at_end").value))
         else:
             self.camera_topics = CameraTopics(self, self.calibration, self.track, self._refuse,
                                               bool(self.get_parameter("reliable_frames").value))
@@ -141,14 +143,9 @@ class TrackerNode(Node):
         self.create_timer(1.0, self._publish_diagnostics)
 
     # ------------------------------------------------------------------ inputs
-    def _on_capture(self) -> None:
-        if self.capture is None:
-            return
-        ok, image = self.capture.read()
-        if not ok:
-            self._refuse("video source gave no frame")
-            return
-        self.track(image, self.get_clock().now().nanoseconds)
+    def _on_video_end(self, end: VideoEnd) -> None:
+        self.get_logger().info(f"{end.describe()}: no more frames, the tracks stay as they are")
+        self.stats.end(end.describe())
 
     def _on_init_poses(self, msg: PoseArray) -> None:
         poses = poses_from_pose_array(msg)
@@ -170,10 +167,26 @@ class TrackerNode(Node):
             self._send_sensing(frame, stamp, int(msg.cycle))
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self.reset_requested = True
-        response.success = True
-        response.message = "the tracks are initialised from the next frame's detections"
+        """Initialise the tracks from the newest frame's detections; answer with the outcome."""
+        response.success, response.message = self.reset_tracks()
+        if response.success:
+            self.get_logger().info(f"~/reset: {response.message}")
+        else:
+            self.get_logger().error(f"~/reset: {response.message}")
         return response
+
+    def reset_tracks(self) -> tuple[bool, str]:
+        """Initialise the tracks from the newest frame (``pipeline.initial_order``'s rule); (success, report)."""
+        timeout = float(self.get_parameter("camera_timeout").value)
+        if self.latest is None or time.monotonic() - self.latest[2] > timeout:
+            return False, f"no frame from the camera in the last {timeout:g} s: nothing to initialise from"
+        image, stamp, _ = self.latest
+        try:
+            start = self.pipeline.reset_from_detections(image, stamp / NS_PER_S)
+        except ValueError as error:
+            return False, f"not initialised: {error}"
+        self.cycle = 0
+        return True, start.describe()
 
     # ------------------------------------------------------------------ one frame
     def track(self, image: np.ndarray, stamp: int) -> FrameResult | None:
@@ -184,18 +197,14 @@ class TrackerNode(Node):
             self.pending_init = None
             self.cycle = 0
             self.get_logger().info("tracks initialised from the start poses on the init topic")
-        if self.reset_requested:
-            self.reset_requested = False
-            try:
-                self.pipeline.reset_from_detections(image, t)
-                self.cycle = 0
-                self.get_logger().info("tracks initialised from the detections")
-            except ValueError as error:
-                self.get_logger().error(f"~/reset failed: {error}")
+        self.latest = (image, stamp, time.monotonic())
         result = self.pipeline.process(image, t)
         if result.error:
             self._refuse(result.error)
             return result
+        if self.pipeline.initialisation is not None:  # ArUco: the ids initialised the tracks
+            self.cycle = 0
+            self.get_logger().info(f"marker ids: {self.pipeline.initialisation.describe()}")
         self.stats.frame(time.monotonic(), "", result.state, result.detections, result.extra)
         self._publish_tracks(result, stamp)
         cycle = self.release.tracked(stamp, result)
@@ -238,6 +247,13 @@ class TrackerNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(array)
+
+
+    def destroy_node(self) -> None:
+        """Stop the video reader (if any) and destroy the node."""
+        if self.video is not None:
+            self.video.close()
+        super().destroy_node()
 
 
 def _no_calibration(image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:

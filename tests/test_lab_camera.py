@@ -1,0 +1,111 @@
+"""``flock lab --camera-source`` as a lab runs it: a video file, a settings file, ``flock tracker`` against it.
+
+The workstation (tracker on the video + trial manager, a subprocess ``flock lab``) plays a rendered
+ArUco video at the file's own 15 frames/s; the tracker initialises its tracks from the ids (no reset),
+a calibration target's tags in view are ignored, and at the file's end ``flock lab`` prints the
+tracker's STALE diagnostics once. ``flock tracker status`` and ``flock tracker reset`` (subprocesses)
+answer against it; ``flock tracker params --check`` refuses a bad settings file naming the key.
+"""
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from flocking_core.ld.robot import load_robot
+from flocking_core.vision.camera import Calibration, CameraModel, save_calibration
+from flocking_core.vision.render import RenderConfig, Renderer
+from flocking_core.world.layout import with_robot_count
+
+ROBOTS = 4
+FRAMES = 45  # 3 s at 15 frames/s
+# robots 0..3 and two tags of a calibration target (ids 4 and 5) left on the floor
+POSES = np.array([[1.0, 1.2, 0.0], [1.8, 2.0, 1.0], [2.6, 1.0, -2.0], [3.4, 2.2, 2.5], [5.0, 5.0, 0.0],
+                  [5.6, 5.0, 0.0]])
+
+
+def _flock(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "flock_cli", *args], capture_output=True, text=True,
+                          timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+def _video(tmp_path: Path) -> tuple[Path, Path]:
+    world = with_robot_count("obs1", len(POSES))
+    camera = CameraModel.default(world.arena_side)
+    renderer = Renderer(world, load_robot("moorebot"), camera, RenderConfig(marker_mode="aruco", seed=2))
+    video = tmp_path / "overhead.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter.fourcc(*"MJPG"), 15.0, (camera.width, camera.height))
+    for k in range(FRAMES):
+        frame = renderer.render(POSES, frame=k)
+        assert frame is not None
+        writer.write(frame)
+    writer.release()
+    calibration = tmp_path / "calibration.yaml"
+    save_calibration(Calibration.from_camera(camera), calibration)
+    return video, calibration
+
+
+def _collect(proc: subprocess.Popen, lines: list[str]) -> None:
+    assert proc.stderr is not None
+    for line in proc.stderr:
+        lines.append(line)
+
+
+def _wait(predicate: Any, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return bool(predicate())
+
+
+def test_flock_tracker_params_checks_a_settings_file(tmp_path: Path) -> None:
+    full = _flock("tracker", "params")
+    assert full.returncode == 0 and "overhead_tracker:" in full.stdout and "      offset:" in full.stdout
+    good = tmp_path / "tracker.yaml"
+    good.write_text(full.stdout)
+    assert _flock("tracker", "params", "--check", str(good)).returncode == 0
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("overhead_tracker:\n  ros__parameters:\n    detector: {offest: 30.0}\n")
+    answer = _flock("tracker", "params", "--check", str(bad))
+    assert answer.returncode == 2 and "detector.offest: not a tracker parameter" in answer.stderr
+    assert "detector.offset" in answer.stderr  # the closest name is suggested
+
+
+def test_flock_lab_plays_a_video_file_and_flock_tracker_answers(ros_env_factory: Any, tmp_path: Path) -> None:
+    video, calibration = _video(tmp_path)
+    settings = tmp_path / "tracker.yaml"
+    settings.write_text("camera_timeout: 600.0\ngate_m: 0.2\n")  # the last frame stays good for a reset
+    with ros_env_factory(61):
+        lab = subprocess.Popen([sys.executable, "-m", "flock_cli", "lab", "--world", "obs1", "--robots", str(ROBOTS),
+                                "--discovery", "multicast", "--camera-source", str(video), "--calibration",
+                                str(calibration), "--marker-mode", "aruco", "--tracker-config", str(settings),
+                                "--log-dir", str(tmp_path / "logs")],
+                               stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        try:
+            lines: list[str] = []
+            threading.Thread(target=_collect, args=(lab, lines), daemon=True).start()
+            assert _wait(lambda: any("on each robot K" in line for line in lines), 120), lines
+            assert _wait(lambda: any("STALE" in line for line in lines), 60), lines
+            ended = [line for line in lines if "STALE" in line]
+            assert len(ended) == 1 and f"ended after {FRAMES} frames (2.9 s)" in ended[0], lines
+            status = _flock("tracker", "status")
+            assert status.returncode == 0 and "STALE" in status.stdout, status
+            assert f"frames {FRAMES}" in status.stdout and "TRACKED" in status.stdout, status.stdout
+            reset = _flock("tracker", "reset")
+            assert reset.returncode == 0, reset
+            assert "robot 0: x 1.0" in reset.stdout and "ignored marker ids (not robots 0..3): 4, 5" in reset.stdout
+            lab.send_signal(signal.SIGTERM)
+            lab.wait(timeout=30)
+        finally:
+            if lab.poll() is None:
+                lab.kill()
+                lab.wait()
+    log = (tmp_path / "logs" / "overhead_tracker.log").read_text()
+    assert log.count("ended after") == 1 and "marker ids: tracks initialised" in log
