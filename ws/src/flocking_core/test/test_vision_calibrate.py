@@ -1,19 +1,26 @@
 """Floor calibration: a known homography recovered from points and from an image of floor markers."""
 import math
+from dataclasses import replace
 
 import cv2
 import numpy as np
 import pytest
 
+from flocking_core.ld.robot import load_robot
 from flocking_core.vision.calibrate import (
     CalibrationTarget,
     TargetMarker,
     calibrate_from_image,
     calibrate_from_points,
+    fit_image,
+    lens_of,
     load_points,
     load_target,
 )
 from flocking_core.vision.camera import Calibration, CalibrationError, CameraModel, apply_homography
+from flocking_core.vision.floor_fit import REJECTED, USED, FitOptions
+from flocking_core.vision.render import RenderConfig, Renderer
+from flocking_core.world.layout import load_world
 
 SIDE = 6.7  # arena side, m
 TARGET = CalibrationTarget(tuple(TargetMarker(k, x, y, 0.4) for k, (x, y) in enumerate(
@@ -121,3 +128,51 @@ def test_target_and_points_files(tmp_path):
     points.write_text("points:\n  - {pixel: [1], world: [0.5, 0.25]}\n")
     with pytest.raises(CalibrationError, match=r"points\[0\]\.pixel"):
         load_points(points)
+
+
+def test_image_report_lists_used_missed_and_rejected_markers():
+    grid3 = [(x, y) for x in (0.8, 3.35, 5.9) for y in (0.8, 3.35, 5.9)]
+    drawn = CalibrationTarget(tuple(TargetMarker(k, x, y, 0.4) for k, (x, y) in enumerate(grid3)) + (
+        TargetMarker(20, 2.0, 2.0, 0.4), TargetMarker(8, 4.6, 1.6, 0.4)))  # 20: not in the target; 8 twice
+    told = [TargetMarker(k, x + (0.3 if k == 4 else 0.0), y, 0.4) for k, (x, y) in enumerate(grid3)]
+    target = CalibrationTarget(tuple(told) + (TargetMarker(9, 2.0, 5.0, 0.4),))  # 4 moved by 0.3 m; 9 not there
+    camera = CameraModel.default(width=960, height=540)
+    image = cv2.cvtColor(render_target(camera, drawn), cv2.COLOR_GRAY2BGR)
+    fit = fit_image(image, target, lens_of(camera.K, camera.dist, 960, 540))
+    rows = {(p.label, p.status, p.note.split(" (")[0]) for p in fit.points}
+    assert [p.label for p in fit.points] == [f"marker {k}" for k in (0, 1, 2, 3, 4, 5, 6, 7, 8, 8, 9, 20)]
+    assert {r for r in rows if r[1] != "used"} == {
+        ("marker 4", "rejected", "residual above 3 px"), ("marker 8", "rejected", "id seen 2 times in the image"),
+        ("marker 9", "missed", "not found in the image"), ("marker 20", "rejected", "id not in the target")}
+    moved = next(p for p in fit.points if p.label == "marker 4")
+    assert 250.0 < moved.residual_mm < 350.0 and fit.count(USED) == 7 and fit.error_px < 0.5
+    truth = Calibration.from_camera(camera)
+    probe = camera.project(np.column_stack([grid(), np.zeros(36)]))
+    error = np.hypot(*(fit.calibration.pixels_to_world(probe) - truth.pixels_to_world(probe)).T)
+    assert np.max(error) < 0.012  # 7 markers at 960x540 (14 mm a pixel): 9 mm at most
+
+
+def rendered_robot_target(camera):
+    """Return an image of 15 robots' ArUco tags (0.16 m, ids 0-14) on obs1 drawn by the Renderer, and the target."""
+    g = np.linspace(0.5, SIDE - 0.5, 4)
+    spots = [(x, y) for x in g for y in g][:15]
+    target = CalibrationTarget(tuple(TargetMarker(k, x, y, 0.16) for k, (x, y) in enumerate(spots)))
+    config = RenderConfig(marker_mode="aruco", seed=2, motion_blur=False)
+    image = Renderer(load_world("obs1"), load_robot(), camera, config).render(
+        np.array([(x, y, math.pi / 2) for x, y in spots]))
+    return image, target
+
+
+def test_rational_polynomial_camera_calibrated_back_from_a_rendered_image():
+    camera = replace(CameraModel.default(), dist=np.array([0.1, 0.01, 0.0005, -0.0003, 0.0, 0.25, 0.02, 0.0]))
+    image, target = rendered_robot_target(camera)
+    g = np.linspace(0.0, SIDE, 8)
+    probe_world = np.array([(x, y) for x in g for y in g])
+    probe = camera.project(np.column_stack([probe_world, np.zeros(len(probe_world))]))
+    fit = fit_image(image, target, lens_of(camera.K, camera.dist, camera.width, camera.height), FitOptions(arena=SIDE))
+    error = 1000.0 * np.hypot(*(fit.calibration.pixels_to_world(probe) - probe_world).T)
+    assert fit.count(USED) >= 13 and fit.count(REJECTED) == 0 and fit.warnings == ()
+    assert np.max(error) < 4.0 and fit.error_px < 0.5  # measured: 2.0 mm at most, 1.0 mm RMS; 0.29 px
+    wrong = fit_image(image, target, lens_of(camera.K, camera.dist[:5], camera.width, camera.height))
+    error = 1000.0 * np.hypot(*(wrong.calibration.pixels_to_world(probe) - probe_world).T)
+    assert np.max(error) > 100.0 and any("wrong lens model" in w for w in wrong.warnings)

@@ -1,6 +1,7 @@
 """Camera model and floor calibration: projection, floor round trip, calibration YAML."""
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -80,3 +81,49 @@ def test_missing_calibration_file(tmp_path: Path) -> None:
     """Reject a missing file with a ValueError naming it."""
     with pytest.raises(ValueError, match="nope.yaml"):
         load_calibration(tmp_path / "nope.yaml")
+
+
+RATIONAL = np.array([0.1, 0.01, 0.0005, -0.0003, 0.0, 0.25, 0.02, 0.0])  # k1 k2 p1 p2 k3 k4 k5 k6
+
+
+def test_rational_polynomial_lens_end_to_end(tmp_path: Path) -> None:
+    """An 8-coefficient lens projects as OpenCV does, round-trips the floor and its YAML keeps the model."""
+    camera = replace(CameraModel.default(), dist=RATIONAL)
+    pts = _floor_points()
+    expected, _ = cv2.projectPoints(pts, camera.rvec, camera.tvec, camera.K, RATIONAL)
+    np.testing.assert_allclose(camera.project(pts), expected.reshape(-1, 2), atol=1e-9)
+    plumb, _ = cv2.projectPoints(pts, camera.rvec, camera.tvec, camera.K, RATIONAL[:5])
+    assert np.max(np.abs(expected - plumb)) > 20.0  # k4..k6 matter: tens of pixels at the arena's corners
+    cal = Calibration.from_camera(camera)
+    assert cal.distortion_model == "rational_polynomial"
+    assert np.max(np.hypot(*(cal.pixels_to_world(camera.project(pts)) - pts[:, :2]).T)) < 1e-3
+    path = tmp_path / "cal.yaml"
+    save_calibration(cal, path)
+    data = yaml.safe_load(path.read_text())
+    assert data["distortion_model"] == "rational_polynomial" and data["distortion_coefficients"]["cols"] == 8
+    np.testing.assert_allclose(load_calibration(path).dist, RATIONAL, rtol=1e-12)
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda d: d.update(distortion_model="equidistant"), "'equidistant' is not supported; supported: plumb_bob"),
+    (lambda d: d.update(distortion_model="rational_polynomial"), "distortion_coefficients: expected rows: 1, cols: 8"),
+])
+def test_unsupported_lens_models_are_named(tmp_path: Path, edit: object, message: str) -> None:
+    """Refuse a lens model we do not support, or a coefficient count that does not match the model."""
+    path = tmp_path / "bad.yaml"
+    save_calibration(Calibration.from_camera(CameraModel.default()), path)
+    data = yaml.safe_load(path.read_text())
+    edit(data)  # type: ignore[operator]
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(CalibrationError, match=message):
+        load_calibration(path)
+
+
+def test_distortion_vectors_of_other_lengths_are_refused() -> None:
+    """A CameraModel or Calibration takes 5 or 8 coefficients only."""
+    camera = CameraModel.default()
+    with pytest.raises(CalibrationError, match="4 distortion coefficients; supported: plumb_bob"):
+        replace(camera, dist=np.zeros(4))
+    with pytest.raises(CalibrationError, match="14 distortion coefficients"):
+        replace(Calibration.from_camera(camera), dist=np.zeros(14))
+    assert replace(camera, dist=np.zeros((1, 8))).dist.shape == (8,)

@@ -53,12 +53,12 @@ def image_from_msg(msg: Image) -> np.ndarray:
 
 
 def camera_info_msg(cal: Calibration, ns: int, frame_id: str = "overhead_camera") -> CameraInfo:
-    """Return the ``sensor_msgs/CameraInfo`` of ``cal`` (plumb_bob, unrectified: R = I, P = [K | 0])."""
+    """Return the ``sensor_msgs/CameraInfo`` of ``cal`` (its lens model, unrectified: R = I, P = [K | 0])."""
     msg = CameraInfo()
     msg.header.stamp = to_stamp(ns)
     msg.header.frame_id = frame_id
     msg.width, msg.height = int(cal.width), int(cal.height)
-    msg.distortion_model = "plumb_bob"
+    msg.distortion_model = cal.distortion_model
     msg.d = [float(x) for x in np.asarray(cal.dist).ravel()]
     msg.k = [float(x) for x in np.asarray(cal.K).ravel()]
     msg.r = [float(x) for x in np.eye(3).ravel()]
@@ -67,10 +67,15 @@ def camera_info_msg(cal: Calibration, ns: int, frame_id: str = "overhead_camera"
 
 
 def calibration_from_camera_info(msg: CameraInfo, floor_homography: np.ndarray, name: str = "overhead") -> Calibration:
-    """Return the Calibration of a camera_info's intrinsics and a floor homography (undistorted px -> m)."""
-    if msg.distortion_model not in ("plumb_bob", "") or len(msg.d) not in (0, 5):
-        raise CalibrationError(f"camera_info: distortion_model {msg.distortion_model!r} with {len(msg.d)} "
-                               "coefficients: only plumb_bob (5) is supported")
+    """Return the Calibration of a camera_info's intrinsics and a floor homography (undistorted px -> m).
+
+    Lens models: plumb_bob (5 coefficients; none = no distortion) and rational_polynomial (8); any other
+    (equidistant, ...) or a wrong coefficient count is a CalibrationError naming it.
+    """
+    from flocking_core.vision.camera import check_distortion
+
+    if not (msg.distortion_model in ("plumb_bob", "") and len(msg.d) == 0):
+        check_distortion(msg.distortion_model or "plumb_bob", len(msg.d), "camera_info")
     K = np.asarray(msg.k, dtype=np.float64).reshape(3, 3)
     if msg.width == 0 or msg.height == 0 or K[0, 0] <= 0 or K[1, 1] <= 0:
         raise CalibrationError(f"camera_info: not calibrated (size {msg.width}x{msg.height}, K {K.tolist()})")

@@ -3,8 +3,9 @@
 From listed floor points (pixel (u, v) <-> world (x, y) m, at least four, not all on one line) or
 from an image of ArUco markers lying flat at known floor positions (a target file). The camera's
 intrinsics ``K`` and distortion ``dist`` come from a lens calibration (a ROS camera_info file); this
-module fits only the floor plane. Reprojection errors are RMS: pixels (world points projected back
-into the image) and millimetres (image points mapped onto the floor).
+module fits only the floor plane, robustly (``floor_fit``: outliers rejected, every point reported).
+Reprojection errors are RMS over the points used: pixels (world points projected back into the
+image) and millimetres (image points mapped onto the floor).
 
 Target file (YAML)::
 
@@ -20,7 +21,7 @@ Points file (YAML)::
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,11 +29,12 @@ import cv2
 import numpy as np
 
 from flocking_core.checks import ModelError, mapping, number, point, read_yaml, require
-from flocking_core.vision.camera import Calibration, CalibrationError, apply_homography
+from flocking_core.vision.camera import Calibration, CalibrationError
 from flocking_core.vision.detect import detect_aruco
+from flocking_core.vision.floor_fit import MISSED, REJECTED, FitOptions, FloorFit, PointResidual, fit_floor
 
-__all__ = ["TargetMarker", "CalibrationTarget", "calibrate_from_points", "calibrate_from_image",
-           "load_target", "load_points"]
+__all__ = ["TargetMarker", "CalibrationTarget", "calibrate_from_points", "calibrate_from_image", "fit_points",
+           "fit_image", "lens_of", "load_target", "load_points"]
 
 
 @dataclass(frozen=True)
@@ -57,64 +59,80 @@ class CalibrationTarget:
     dictionary: str = "DICT_4X4_50"
 
 
-def _check_points(pixel_points: np.ndarray, world_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return the point sets as float (N, 2) arrays; CalibrationError if too few, unequal or degenerate."""
-    pix = np.asarray(pixel_points, dtype=np.float64)
-    world = np.asarray(world_points, dtype=np.float64)
-    if pix.ndim != 2 or pix.shape[1] != 2 or world.ndim != 2 or world.shape[1] != 2:
-        raise CalibrationError(f"calibration points must be (N, 2) arrays, got {pix.shape} and {world.shape}")
-    if len(pix) != len(world):
-        raise CalibrationError(f"{len(pix)} pixel points but {len(world)} world points")
-    if len(pix) < 4:
-        raise CalibrationError(f"a floor homography needs at least 4 points, got {len(pix)}")
-    if not (np.all(np.isfinite(pix)) and np.all(np.isfinite(world))):
-        raise CalibrationError("calibration points must be finite numbers")
-    for name, pts, unit in (("world", world, 1e-3), ("pixel", pix, 0.5)):
-        centred = pts - pts.mean(axis=0)
-        spread = np.linalg.svd(centred, compute_uv=False)
-        if spread[-1] / math.sqrt(len(pts)) < unit:
-            raise CalibrationError(f"degenerate {name} points: they (nearly) lie on one line or one point")
-    return pix, world
-
-
 def calibrate_from_points(pixel_points: np.ndarray, world_points: np.ndarray, K: np.ndarray, dist: np.ndarray,
                           width: int, height: int, name: str = "overhead") -> tuple[Calibration, float, float]:
     """Fit the floor homography to pixel (N, 2) <-> world (N, 2) m points; return (calibration, RMS px, RMS mm).
 
     ``pixel_points`` are as seen in the (distorted) image; they are undistorted with ``K``, ``dist``
-    before ``cv2.findHomography`` (least squares over all points). CalibrationError if N < 4 or the
-    points are degenerate (collinear, coincident) or the fit fails.
+    (5 or 8 coefficients). The fit is robust (``fit_points``, default options); the RMS errors cover
+    the points used. CalibrationError if N < 4, the points are degenerate or fewer than 4 agree.
     """
-    pix, world = _check_points(pixel_points, world_points)
-    lens = Calibration(int(width), int(height), np.asarray(K, dtype=np.float64),
-                       np.asarray(dist, dtype=np.float64).reshape(5), np.eye(3), name)
-    undistorted = lens.undistort(pix)
-    H, _ = cv2.findHomography(undistorted, world, 0)
-    if H is None or not np.all(np.isfinite(H)) or abs(np.linalg.det(H)) < 1e-15:
-        raise CalibrationError("cv2.findHomography found no floor homography for these points (degenerate?)")
-    cal = Calibration(lens.width, lens.height, lens.K, lens.dist, H / H[2, 2], name)
-    error_mm = 1000.0 * float(np.sqrt(np.mean(np.sum((apply_homography(cal.H, undistorted) - world) ** 2, axis=1))))
-    error_px = float(np.sqrt(np.mean(np.sum((cal.world_to_pixels(world) - pix) ** 2, axis=1))))
-    return cal, error_px, error_mm
+    fit = fit_points(pixel_points, world_points, lens_of(K, dist, width, height, name))
+    return fit.calibration, fit.error_px, fit.error_mm
+
+
+def lens_of(K: np.ndarray, dist: np.ndarray, width: int, height: int, name: str = "overhead") -> Calibration:
+    """Return a lens-only Calibration (identity floor homography) of ``K``, ``dist`` and the image size (px)."""
+    return Calibration(int(width), int(height), np.asarray(K, dtype=np.float64), np.asarray(dist, dtype=np.float64),
+                       np.eye(3), name)
+
+
+def fit_points(pixel_points: np.ndarray, world_points: np.ndarray, lens: Calibration,
+               options: FitOptions = FitOptions()) -> FloorFit:
+    """Fit the floor homography to listed points (labelled "point 0", "point 1", ...); see ``floor_fit``."""
+    labels = [f"point {k}" for k in range(len(np.asarray(pixel_points).reshape(-1, 2)))]
+    return fit_floor(pixel_points, world_points, lens, labels, options)
 
 
 def calibrate_from_image(image: np.ndarray, target: CalibrationTarget, K: np.ndarray, dist: np.ndarray,
                          name: str = "overhead") -> tuple[Calibration, float, float]:
-    """Calibrate from an image of the target's markers; return (calibration, RMS px, RMS mm).
+    """Calibrate from an image of the target's markers; return (calibration, RMS px, RMS mm) (``fit_image``)."""
+    fit = fit_image(image, target, lens_of(K, dist, image.shape[1], image.shape[0], name))
+    return fit.calibration, fit.error_px, fit.error_mm
+
+
+def _marker_number(row: PointResidual) -> int:
+    """Return the id of a "marker <id>" row (the report's order)."""
+    return int(row.label.split()[-1])
+
+
+def fit_image(image: np.ndarray, target: CalibrationTarget, lens: Calibration,
+              options: FitOptions = FitOptions()) -> FloorFit:
+    """Calibrate from an image of the target's markers; the report lists every target marker and every tag seen.
 
     The calibration points are the markers' centres (where the tag's diagonals cross), not their
     corners: ArUco corners sit about 0.3-0.8 px inside the true tag outline (on the black border), a
-    bias that cancels in the centre. Markers not in the target are ignored; CalibrationError if fewer
-    than 4 target markers are seen or they are degenerate.
+    bias that cancels in the centre. A target marker not found is "missed"; a tag whose id is not in
+    the target, or an id seen more than once (both copies), is "rejected", and so is a marker whose
+    residual is above the threshold. CalibrationError if fewer than 4 target markers can be used.
     """
     centres = {m.marker_id: (m.x, m.y) for m in target.markers}
-    seen = [d for d in detect_aruco(image, target.dictionary) if d.marker_id in centres]
-    if len(seen) < 4:
-        raise CalibrationError(f"only {len(seen)} of the target's {len(centres)} markers ({target.dictionary}) "
-                               "found in the image; a floor homography needs at least 4")
-    pix = np.array([(d.u, d.v) for d in seen])
-    floor = np.array([centres[d.marker_id] for d in seen])
-    return calibrate_from_points(pix, floor, K, dist, image.shape[1], image.shape[0], name)
+    seen: dict[int, list[tuple[float, float]]] = {}
+    for d in detect_aruco(image, target.dictionary):
+        seen.setdefault(d.marker_id, []).append((d.u, d.v))
+    pix: list[tuple[float, float]] = []
+    world: list[tuple[float, float]] = []
+    labels: list[str] = []
+    excluded: dict[int, str] = {}
+    extra: list[PointResidual] = []
+    for marker_id, spots in seen.items():
+        for u, v in spots:
+            if marker_id not in centres:
+                extra.append(PointResidual(f"marker {marker_id}", REJECTED, (u, v), None, note="id not in the target"))
+                continue
+            if len(spots) > 1:
+                excluded[len(pix)] = f"id seen {len(spots)} times in the image"
+            pix.append((u, v))
+            world.append(centres[marker_id])
+            labels.append(f"marker {marker_id}")
+    extra += [PointResidual(f"marker {m.marker_id}", MISSED, None, (m.x, m.y), note="not found in the image")
+              for m in target.markers if m.marker_id not in seen]
+    usable = len(pix) - len(excluded)
+    if usable < 4:
+        raise CalibrationError(f"only {usable} of the target's {len(centres)} markers ({target.dictionary}) "
+                               "found in the image (once each); a floor homography needs at least 4")
+    fit = fit_floor(np.array(pix), np.array(world), lens, labels, options, excluded, tuple(extra))
+    return replace(fit, points=tuple(sorted(fit.points, key=_marker_number)))
 
 
 def _marker(item: Any, where: str) -> TargetMarker:

@@ -1,10 +1,14 @@
-"""The overhead camera: a pinhole model with plumb-bob distortion, and its floor calibration.
+"""The overhead camera: a pinhole model with OpenCV lens distortion, and its floor calibration.
 
 Frames: world REP-103 (m, z up, the floor is z = 0); image pixels (u, v) = (column, row), origin at
 the top-left pixel. ``CameraModel`` is the full 3-D camera (world -> camera pose, OpenCV convention);
 ``Calibration`` is what a tracker needs: intrinsics, distortion and the floor homography from
 undistorted pixels to world floor metres. A calibration file uses the ROS ``camera_info`` YAML
 layout plus a ``floor_homography`` key.
+
+Lens models (``DISTORTION_MODELS``, the ROS names): ``plumb_bob`` (5 coefficients k1 k2 p1 p2 k3) and
+``rational_polynomial`` (8: k1 k2 p1 p2 k3 k4 k5 k6), both as OpenCV's distortion vector; the model
+of a ``dist`` is its length. Any other model (equidistant/fisheye, ...) is refused with CalibrationError.
 """
 from __future__ import annotations
 
@@ -21,10 +25,39 @@ from flocking_core.checks import ModelError, mapping, number, read_yaml, require
 
 # Iterate the undistortion until converged (the default 5 fixed iterations leave errors at the corners).
 UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-9)
+DISTORTION_MODELS = {"plumb_bob": 5, "rational_polynomial": 8}  # ROS name -> number of OpenCV coefficients
 
 
 class CalibrationError(ModelError):
     """A calibration file or value that is missing, malformed or degenerate."""
+
+
+def supported_models() -> str:
+    """Return the supported lens models as text, e.g. "plumb_bob (5 coefficients), rational_polynomial (8)"."""
+    return ", ".join(f"{name} ({n} coefficients)" for name, n in DISTORTION_MODELS.items())
+
+
+def check_distortion(model: Any, count: int, where: str) -> None:
+    """Refuse a lens model that is not supported or whose coefficient count does not match it."""
+    if model not in DISTORTION_MODELS:
+        raise CalibrationError(f"{where}: distortion_model {model!r} is not supported; supported: {supported_models()}")
+    if count != DISTORTION_MODELS[model]:
+        raise CalibrationError(f"{where}: distortion_model {model} takes {DISTORTION_MODELS[model]} coefficients, "
+                               f"got {count}")
+
+
+def distortion_vector(dist: Any, where: str = "distortion") -> np.ndarray:
+    """Return ``dist`` as a float vector of 5 (plumb_bob) or 8 (rational_polynomial) coefficients."""
+    vector = np.asarray(dist, dtype=np.float64).reshape(-1)
+    if len(vector) not in DISTORTION_MODELS.values():
+        raise CalibrationError(f"{where}: {len(vector)} distortion coefficients; supported: {supported_models()}")
+    return vector
+
+
+def distortion_model(dist: np.ndarray) -> str:
+    """Return the ROS name of the lens model of the coefficient vector ``dist`` (by its length)."""
+    count = len(np.asarray(dist).reshape(-1))
+    return next(name for name, n in DISTORTION_MODELS.items() if n == count)
 
 
 def _rotation(tilt_deg: float) -> np.ndarray:
@@ -37,7 +70,7 @@ def _rotation(tilt_deg: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class CameraModel:
-    """A calibrated camera: intrinsics ``K`` (px), plumb-bob ``dist`` (k1 k2 p1 p2 k3), pose world -> camera."""
+    """A calibrated camera: intrinsics ``K`` (px), ``dist`` (5 or 8 OpenCV coefficients), pose world -> camera."""
 
     width: int
     height: int
@@ -46,6 +79,10 @@ class CameraModel:
     rvec: np.ndarray
     tvec: np.ndarray
     name: str = "overhead"
+
+    def __post_init__(self) -> None:
+        """Keep ``dist`` a flat float vector of a supported lens model (CalibrationError otherwise)."""
+        object.__setattr__(self, "dist", distortion_vector(self.dist, f"camera {self.name}"))
 
     @classmethod
     def default(cls, world_side: float = 6.7, width: int = 1920, height: int = 1080,
@@ -107,6 +144,15 @@ class Calibration:
     dist: np.ndarray
     H: np.ndarray
     name: str = "overhead"
+
+    def __post_init__(self) -> None:
+        """Keep ``dist`` a flat float vector of a supported lens model (CalibrationError otherwise)."""
+        object.__setattr__(self, "dist", distortion_vector(self.dist, f"calibration {self.name}"))
+
+    @property
+    def distortion_model(self) -> str:
+        """The ROS name of the lens model: plumb_bob or rational_polynomial."""
+        return distortion_model(self.dist)
 
     @classmethod
     def from_camera(cls, camera: CameraModel) -> Calibration:
@@ -175,12 +221,13 @@ def calibration_from_dict(data: Any, where: str = "<calibration>") -> Calibratio
         raise CalibrationError(f"{where}: expected a mapping, got {type(data).__name__}")
     width, height = _size(data, "image_width", where), _size(data, "image_height", where)
     model = data.get("distortion_model", "plumb_bob")
-    if model != "plumb_bob":
-        raise CalibrationError(f"{where}: distortion_model: only plumb_bob is supported, got {model!r}")
+    if model not in DISTORTION_MODELS:
+        raise CalibrationError(f"{where}: distortion_model: {model!r} is not supported; supported: "
+                               f"{supported_models()}")
     K = _matrix(data, "camera_matrix", 3, 3, where)
     if K[0, 0] <= 0 or K[1, 1] <= 0 or K[2, 2] != 1.0 or K[1, 0] != 0 or K[2, 0] != 0 or K[2, 1] != 0:
         raise CalibrationError(f"{where}: camera_matrix: not a camera matrix [fx 0 cx; 0 fy cy; 0 0 1]: {K.tolist()}")
-    dist = _matrix(data, "distortion_coefficients", 1, 5, where).reshape(5)
+    dist = _matrix(data, "distortion_coefficients", 1, DISTORTION_MODELS[model], where).reshape(-1)
     H = _matrix(data, "floor_homography", 3, 3, where)
     if abs(np.linalg.det(H)) < 1e-15 or np.linalg.cond(H) > 1e15:
         raise CalibrationError(f"{where}: floor_homography: singular (degenerate) matrix {H.tolist()}")
@@ -190,18 +237,24 @@ def calibration_from_dict(data: Any, where: str = "<calibration>") -> Calibratio
     return Calibration(width, height, K, dist, H / H[2, 2], name)
 
 
-def calibration_to_dict(cal: Calibration, errors: tuple[float, float] | None = None) -> dict[str, Any]:
-    """Return the camera_info-layout mapping of ``cal``; ``errors`` = (reprojection px, mm) if known."""
+def calibration_to_dict(cal: Calibration, errors: tuple[float, float] | None = None,
+                        report: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Return the camera_info-layout mapping of ``cal``; ``errors`` = (reprojection px, mm) if known.
+
+    ``report`` (the fit's per-point table, warnings) goes under ``calibration_report``, which loading ignores.
+    """
     P = np.column_stack([cal.K, np.zeros(3)])
     data: dict[str, Any] = {
         "image_width": int(cal.width), "image_height": int(cal.height), "camera_name": cal.name,
-        "camera_matrix": _matrix_yaml(cal.K), "distortion_model": "plumb_bob",
-        "distortion_coefficients": _matrix_yaml(np.asarray(cal.dist).reshape(1, 5)),
+        "camera_matrix": _matrix_yaml(cal.K), "distortion_model": cal.distortion_model,
+        "distortion_coefficients": _matrix_yaml(np.asarray(cal.dist).reshape(1, -1)),
         "rectification_matrix": _matrix_yaml(np.eye(3)), "projection_matrix": _matrix_yaml(P),
         "floor_homography": _matrix_yaml(cal.H),
     }
     if errors is not None:
         data["reprojection_error_px"], data["reprojection_error_mm"] = float(errors[0]), float(errors[1])
+    if report is not None:
+        data["calibration_report"] = report
     return data
 
 
@@ -215,6 +268,8 @@ def load_calibration(path: str | Path) -> Calibration:
     return calibration_from_dict(data, str(path))
 
 
-def save_calibration(cal: Calibration, path: str | Path, errors: tuple[float, float] | None = None) -> None:
-    """Write ``cal`` to ``path`` as camera_info-layout YAML (with reprojection errors px, mm if given)."""
-    Path(path).write_text(yaml.safe_dump(calibration_to_dict(cal, errors), sort_keys=False, default_flow_style=None))
+def save_calibration(cal: Calibration, path: str | Path, errors: tuple[float, float] | None = None,
+                     report: dict[str, Any] | None = None) -> None:
+    """Write ``cal`` to ``path`` as camera_info-layout YAML (with reprojection errors px, mm and a report if given)."""
+    text = yaml.safe_dump(calibration_to_dict(cal, errors, report), sort_keys=False, default_flow_style=None)
+    Path(path).write_text(text)
