@@ -16,6 +16,7 @@ from flock_cli import (
     calibrate_cli,
     graph_cli,
     lab_cli,
+    markers_cli,
     optimize_cli,
     protocol_cli,
     robot_cli,
@@ -35,7 +36,7 @@ from flocking_ros.security import security_refusal
 USER_ERRORS: tuple[type[BaseException], ...] = (ParameterError, WorldError, StoreError, ValueError, OSError)
 # the order ``flock --help`` lists
 COMMANDS = (trial_cli, bench, optimize_cli, graph_cli, lab_cli, tracker_cli, robot_cli, containers_cli, protocol_cli,
-            calibrate_cli, study_cli, shm_cli)
+            calibrate_cli, markers_cli, study_cli, shm_cli)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -27,6 +27,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+import yaml
 
 from flocking_core.checks import ModelError, mapping, number, point, read_yaml, require
 from flocking_core.vision.camera import Calibration, CalibrationError
@@ -34,7 +35,7 @@ from flocking_core.vision.detect import detect_aruco
 from flocking_core.vision.floor_fit import MISSED, REJECTED, FitOptions, FloorFit, PointResidual, fit_floor
 
 __all__ = ["TargetMarker", "CalibrationTarget", "calibrate_from_points", "calibrate_from_image", "fit_points",
-           "fit_image", "lens_of", "load_target", "load_points"]
+           "fit_image", "lens_of", "load_target", "save_target", "load_points"]
 
 
 @dataclass(frozen=True)
@@ -166,6 +167,14 @@ def load_target(path: str | Path) -> CalibrationTarget:
     if not isinstance(dictionary, str) or not hasattr(cv2.aruco, dictionary):
         raise CalibrationError(f"{where}: dictionary: unknown ArUco dictionary {dictionary!r}")
     return CalibrationTarget(markers, dictionary)
+
+
+def save_target(target: CalibrationTarget, path: str | Path) -> None:
+    """Write ``target`` as a target YAML file (``load_target`` reads it back)."""
+    markers = [{"id": m.marker_id, "x": round(m.x, 6), "y": round(m.y, 6), "size": round(m.size, 6),
+                "yaw": round(math.degrees(m.yaw), 6)} for m in target.markers]
+    Path(path).write_text(yaml.safe_dump({"dictionary": target.dictionary, "markers": markers}, sort_keys=False,
+                                         default_flow_style=None))
 
 
 def load_points(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
