@@ -66,16 +66,22 @@ def _wait(predicate: Any, timeout: float) -> bool:
 
 
 def test_flock_tracker_params_checks_a_settings_file(tmp_path: Path) -> None:
+    import dataclasses
+
+    from flocking_core.vision.detect import PositionConfig
+
+    threshold = dataclasses.fields(PositionConfig)[0].name
     full = _flock("tracker", "params")
-    assert full.returncode == 0 and "overhead_tracker:" in full.stdout and "      offset:" in full.stdout
+    assert full.returncode == 0 and "overhead_tracker:" in full.stdout and f"      {threshold}:" in full.stdout
     good = tmp_path / "tracker.yaml"
     good.write_text(full.stdout)
     assert _flock("tracker", "params", "--check", str(good)).returncode == 0
     bad = tmp_path / "bad.yaml"
-    bad.write_text("overhead_tracker:\n  ros__parameters:\n    detector: {offest: 30.0}\n")
+    typo = threshold + "_typo"
+    bad.write_text(f"overhead_tracker:\n  ros__parameters:\n    detector: {{{typo}: 30.0}}\n")
     answer = _flock("tracker", "params", "--check", str(bad))
-    assert answer.returncode == 2 and "detector.offest: not a tracker parameter" in answer.stderr
-    assert "detector.offset" in answer.stderr  # the closest name is suggested
+    assert answer.returncode == 2 and f"detector.{typo}: not a tracker parameter" in answer.stderr
+    assert f"detector.{threshold}" in answer.stderr  # the closest name is suggested
 
 
 def test_flock_lab_plays_a_video_file_and_flock_tracker_answers(ros_env_factory: Any, tmp_path: Path) -> None:
@@ -109,3 +115,26 @@ def test_flock_lab_plays_a_video_file_and_flock_tracker_answers(ros_env_factory:
                 lab.wait()
     log = (tmp_path / "logs" / "overhead_tracker.log").read_text()
     assert log.count("ended after") == 1 and "marker ids: tracks initialised" in log
+
+
+def test_flock_tracker_run_tracks_a_looping_video_alone(ros_env_factory: Any, tmp_path: Path) -> None:
+    video, calibration = _video(tmp_path)
+    with ros_env_factory(62):
+        run = subprocess.Popen([sys.executable, "-m", "flock_cli", "tracker", "run", "--camera-source", str(video),
+                                "--calibration", str(calibration), "--robots", str(ROBOTS), "--marker-mode", "aruco",
+                                "--at-end", "loop"],
+                               stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        try:
+            lines: list[str] = []
+            threading.Thread(target=_collect, args=(run, lines), daemon=True).start()
+            assert _wait(lambda: any("overhead_tracker OK" in line for line in lines), 60), lines
+            status = _flock("tracker", "status")
+            assert status.returncode == 0 and "overhead_tracker: OK: tracking" in status.stdout, status
+            assert "tracks: 0 TRACKED, 1 TRACKED, 2 TRACKED, 3 TRACKED" in status.stdout, status.stdout
+            run.send_signal(signal.SIGTERM)
+            assert run.wait(timeout=30) == 128 + signal.SIGTERM
+        finally:
+            if run.poll() is None:
+                run.kill()
+                run.wait()
+    assert not any("STALE" in line for line in lines)  # a looping file never ends

@@ -28,6 +28,7 @@ from flocking_core.trial.task import F_DEFAULT_THETA
 
 if TYPE_CHECKING:
     from flock_cli.graph import Graph
+    from flock_cli.supervisor import Supervisor
     from flocking_core.ld.params import LDParams
     from trial_manager.client import TrialOutcome
 
@@ -84,7 +85,7 @@ def cmd_up(args: argparse.Namespace) -> int:
         graph.stop()
 
 
-def supervise(graph: Graph, program: str, wait: Callable[[float], object] = time.sleep) -> int:
+def supervise(graph: Graph | Supervisor, program: str, wait: Callable[[float], object] = time.sleep) -> int:
     """Watch ``graph`` (its supervisor restarts what exits) until interrupted; 1 when a process was given up.
 
     ``wait(s)`` passes the time between checks (e.g. spinning a client that reports on the graph).

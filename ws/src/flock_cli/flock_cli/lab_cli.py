@@ -41,6 +41,7 @@ from flock_cli.signals import Terminated
 
 if TYPE_CHECKING:
     from flock_cli.graph import Graph
+    from flock_cli.supervisor import Supervisor
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -164,7 +165,7 @@ def cmd_lab(args: argparse.Namespace) -> int:
         robots = _wait_workstation(args)
         _print_robot_commands(args, robots, robot_option, server)
         if args.camera_source or args.sensing == "tracker":
-            return _supervise_with_tracker(graph)
+            return supervise_with_tracker(graph)
         return supervise(graph, "flock lab")
     except KeyboardInterrupt as stop:
         print("flock lab: stopping", file=sys.stderr)
@@ -175,19 +176,19 @@ def cmd_lab(args: argparse.Namespace) -> int:
         graph.stop()
 
 
-def _supervise_with_tracker(graph: Graph) -> int:
-    """Supervise ``graph`` and print every change of the tracker's diagnostics level (e.g. a video's end)."""
+def supervise_with_tracker(graph: Graph | Supervisor, program: str = "flock lab") -> int:
+    """Supervise ``graph`` and print the tracker's diagnostics level, and each change of it (e.g. a video's end)."""
     from overhead_tracker.client import TrackerClient, TrackerStatus
 
-    last = ["OK"]
+    last = [""]  # the first status is always printed
 
     def report(status: TrackerStatus) -> None:
         if status.level != last[0]:
-            print(f"flock lab: overhead_tracker {status.level}: {status.message}", file=sys.stderr, flush=True)
+            print(f"{program}: overhead_tracker {status.level}: {status.message}", file=sys.stderr, flush=True)
             last[0] = status.level
 
     with TrackerClient(on_status=report) as client:
-        return supervise(graph, "flock lab", lambda seconds: client.spin_until(lambda: False, timeout=seconds))
+        return supervise(graph, program, lambda seconds: client.spin_until(lambda: False, timeout=seconds))
 
 
 def _wait_workstation(args: argparse.Namespace, timeout: float = 120.0) -> int:

@@ -1,5 +1,8 @@
-"""``flock tracker``: the running overhead tracker from the command line (``overhead_tracker.client``).
+"""``flock tracker``: the overhead tracker from the command line (``overhead_tracker.client``).
 
+- ``flock tracker run``     run the tracker alone on a camera (and ``--foxglove``: the live view with the
+  annotated image), supervised, printing each change of its diagnostics level; no trial manager, so no
+  robot gets sensing (the trial manager's go releases it).
 - ``flock tracker reset``   initialise the tracks from the newest frame; print the numbering, or why not (status 1).
 - ``flock tracker status``  print the tracker's diagnostics and every track's state.
 - ``flock tracker params``  print every tracker parameter at its default with its description (a settings
@@ -10,7 +13,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from flock_cli.options import FORMATTER
+from flock_cli.lab_cli import add_tracker_options, supervise_with_tracker, tracker_settings
+from flock_cli.options import FORMATTER, check_world
+from flock_cli.signals import Terminated
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,6 +34,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         parser.add_argument("--timeout", type=float, default=10.0, help="s to wait for the tracker")
     reset.set_defaults(func=cmd_reset)
     status.set_defaults(func=cmd_status)
+    run = actions.add_parser("run", help="run the tracker alone on a camera (and the live view), until Ctrl-C",
+                             formatter_class=FORMATTER, description="Run the tracker node on --camera-source "
+                             "(and with --foxglove the live view: the annotated image in Foxglove), supervised, and "
+                             "print each change of its diagnostics level. No robot gets sensing: there is no trial.")
+    run.add_argument("--camera-source", required=True, metavar="SRC",
+                     help="cv2.VideoCapture device index, file or URL")
+    run.add_argument("--calibration", required=True, metavar="CAL.yaml", help="the camera's calibration")
+    run.add_argument("--world", default="obs1", metavar="NAME|PATH")
+    run.add_argument("--robots", type=int, default=0, help="robots tracked (0 = the world's count)")
+    run.add_argument("--foxglove", type=int, nargs="?", const=8765, default=-1, metavar="PORT",
+                     help="also run the live view with a Foxglove WebSocket server on PORT (default 8765)")
+    run.add_argument("--log-dir", default="", help="each process's output to <name>.log here (default: inherited)")
+    add_tracker_options(run)
+    run.set_defaults(func=cmd_run)
     params = actions.add_parser("params", help="print every tracker parameter (a settings file) or check one",
                                 formatter_class=FORMATTER)
     params.add_argument("--check", metavar="FILE.yaml", help="check a tracker settings file and print what it sets")
@@ -67,6 +86,40 @@ def cmd_status(args: argparse.Namespace) -> int:
             return 1
     print(status.describe())
     return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run ``flock tracker run``: the tracker (and the live view) until Ctrl-C; 1 if a process keeps failing."""
+    import os
+
+    from flock_cli.graph_config import GraphConfig
+    from flock_cli.lab_graph import lab_commands
+    from flock_cli.supervisor import Supervisor
+    from flocking_core.world.layout import load_world
+
+    check_world(args.world)
+    if not os.path.isfile(args.calibration):
+        raise ValueError(f"--calibration: no such file '{args.calibration}' (flock calibrate writes one)")
+    if args.robots < 0:
+        raise ValueError(f"--robots must be non-negative, got {args.robots}")
+    config = GraphConfig(robots=args.robots, world=args.world, camera_source=args.camera_source,
+                         calibration=os.path.abspath(args.calibration), tracker=tracker_settings(args),
+                         foxglove_port=args.foxglove, include_ld=False)
+    supervisor = Supervisor()
+    for name, command in lab_commands(config, args.robots or load_world(args.world).robots, {}).items():
+        log = os.path.join(args.log_dir, f"{name}.log") if args.log_dir else ""
+        supervisor.add(name, command, dict(os.environ), log)
+    print(f"flock tracker run: tracking {args.camera_source}; ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}; "
+          "`flock tracker status` and `flock tracker reset` talk to it; Ctrl-C stops it", file=sys.stderr, flush=True)
+    try:
+        return supervise_with_tracker(supervisor, "flock tracker run")
+    except KeyboardInterrupt as stop:
+        print("flock tracker run: stopping", file=sys.stderr)
+        if isinstance(stop, Terminated):
+            raise
+        return 0
+    finally:
+        supervisor.stop()
 
 
 def cmd_params(args: argparse.Namespace) -> int:
