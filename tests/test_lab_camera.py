@@ -138,3 +138,13 @@ def test_flock_tracker_run_tracks_a_looping_video_alone(ros_env_factory: Any, tm
                 run.kill()
                 run.wait()
     assert not any("STALE" in line for line in lines)  # a looping file never ends
+
+
+def test_flock_tracker_snapshot_saves_a_frame_of_the_camera(tmp_path: Path) -> None:
+    video, _ = _video(tmp_path)
+    answer = _flock("tracker", "snapshot", "--camera-source", str(video), "--out", str(tmp_path / "floor.png"))
+    assert answer.returncode == 0 and "1920x1080 px" in answer.stdout, answer
+    image = cv2.imread(str(tmp_path / "floor.png"))
+    assert image is not None and image.shape == (1080, 1920, 3)
+    missing = _flock("tracker", "snapshot", "--camera-source", str(tmp_path / "none.avi"), "--out", "x.png")
+    assert missing.returncode == 2 and "cannot open camera source" in missing.stderr

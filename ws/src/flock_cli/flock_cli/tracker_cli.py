@@ -3,6 +3,7 @@
 - ``flock tracker run``     run the tracker alone on a camera (and ``--foxglove``: the live view with the
   annotated image), supervised, printing each change of its diagnostics level; no trial manager, so no
   robot gets sensing (the trial manager's go releases it).
+- ``flock tracker snapshot``  save one frame of a camera (a photo of the calibration target for ``flock calibrate``).
 - ``flock tracker reset``   initialise the tracks from the newest frame; print the numbering, or why not (status 1).
 - ``flock tracker status``  print the tracker's diagnostics and every track's state.
 - ``flock tracker params``  print every tracker parameter at its default with its description (a settings
@@ -48,6 +49,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--log-dir", default="", help="each process's output to <name>.log here (default: inherited)")
     add_tracker_options(run)
     run.set_defaults(func=cmd_run)
+    snap = actions.add_parser("snapshot", help="save one frame of a camera as an image (for flock calibrate)",
+                              formatter_class=FORMATTER)
+    snap.add_argument("--camera-source", required=True, metavar="SRC", help="cv2.VideoCapture device, file or URL")
+    snap.add_argument("--out", required=True, metavar="IMG.png", help="where to write the frame")
+    snap.add_argument("--skip", type=int, default=30, help="frames read first (auto exposure settles)")
+    snap.set_defaults(func=cmd_snapshot)
     params = actions.add_parser("params", help="print every tracker parameter (a settings file) or check one",
                                 formatter_class=FORMATTER)
     params.add_argument("--check", metavar="FILE.yaml", help="check a tracker settings file and print what it sets")
@@ -120,6 +127,33 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 0
     finally:
         supervisor.stop()
+
+
+def cmd_snapshot(args: argparse.Namespace) -> int:
+    """Run ``flock tracker snapshot``: read ``--skip`` frames, write the next one; print its size."""
+    import cv2
+
+    if not 0 <= args.skip <= 10_000:
+        raise ValueError(f"--skip must be in [0, 10000], got {args.skip}")
+    source = args.camera_source
+    capture = cv2.VideoCapture(int(source) if source.isdigit() else source)
+    try:
+        if not capture.isOpened():
+            raise OSError(f"cannot open camera source '{source}'")
+        image = None
+        for _ in range(args.skip + 1):
+            ok, frame = capture.read()
+            if not ok:
+                break
+            image = frame
+    finally:
+        capture.release()
+    if image is None:
+        raise OSError(f"camera source '{source}' gave no frame")
+    if not cv2.imwrite(args.out, image):
+        raise OSError(f"cannot write '{args.out}' (a .png or .jpg path in a folder that exists)")
+    print(f"wrote {args.out}: {image.shape[1]}x{image.shape[0]} px from {source}")
+    return 0
 
 
 def cmd_params(args: argparse.Namespace) -> int:
