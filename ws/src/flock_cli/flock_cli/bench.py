@@ -10,6 +10,7 @@ import tempfile
 import time
 from typing import Any, Callable
 
+from flock_cli.bench_markers import add_markers_arguments, bench_markers
 from flock_cli.bench_reposition import add_arguments as add_reposition_arguments
 from flock_cli.bench_reposition import bench_reposition
 from flock_cli.bench_scale import add_arguments as add_scale_arguments
@@ -200,6 +201,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     tracker = _target(targets, "tracker", bench_tracker,
                       "overhead camera tracker against ground truth: RMSE, ID switches, MOTA, IDF1, frames/s")
     add_tracker_arguments(tracker)
+    add_markers_arguments(_target(targets, "markers", bench_markers, "both marker modes under a lab's light, lens, "
+                                  "floor, blur, noise, JPEG and an arm (vision/conditions/lab_conditions.yaml)"))
     reposition = _target(targets, "reposition", bench_reposition,
                          "drive the robots from a trial's end poses to the next start poses: time, errors, collisions")
     add_reposition_arguments(reposition)

@@ -20,20 +20,18 @@ def floor(width=720, height=420, gradient=90.0, sigma=6.0, seed=1):
 
 
 def draw_robots(style, gradient=90.0, sigma=6.0):
-    """Draw the BODIES as discs with a heading dot: 'outside' (bright, ahead), 'hole' (dark) or 'bright' (inside)."""
+    """Draw the BODIES as discs with a heading dot inside: 'hole' (dark) or 'ring' (a bright dot in a dark ring)."""
     canvas = floor(gradient=gradient, sigma=0.0)
     shift = 4  # sub-pixel drawing
     for u, v, a in BODIES:
-        level = 190.0 if style == "bright" else 230.0
         body = np.zeros_like(canvas, dtype=np.uint8)
         cv2.circle(body, (round(u * 16), round(v * 16)), 14 * 16, 255, -1, cv2.LINE_AA, shift)
-        canvas = np.maximum(canvas, body / 255.0 * level)
-        reach = {"outside": 24.0, "hole": 8.0, "bright": 8.0}[style]
-        du, dv = u + reach * math.cos(a), v + reach * math.sin(a)
-        colour = 20.0 if style == "hole" else 250.0
-        dot = np.zeros_like(canvas, dtype=np.uint8)
-        cv2.circle(dot, (round(du * 16), round(dv * 16)), 4 * 16, 255, -1, cv2.LINE_AA, shift)
-        canvas = np.where(dot > 128, colour, canvas)
+        canvas = np.maximum(canvas, body / 255.0 * 230.0)
+        du, dv = u + 6.0 * math.cos(a), v + 6.0 * math.sin(a)
+        for radius, colour in ((5.5, 20.0), (3.0, 230.0)) if style == "ring" else ((4.0, 20.0),):
+            dot = np.zeros_like(canvas, dtype=np.uint8)
+            cv2.circle(dot, (round(du * 16), round(dv * 16)), round(radius * 16), 255, -1, cv2.LINE_AA, shift)
+            canvas = np.where(dot > 128, colour, canvas)
     canvas += np.random.default_rng(2).normal(0.0, sigma, canvas.shape)
     return cv2.cvtColor(np.clip(canvas, 0, 255).astype(np.uint8), cv2.COLOR_GRAY2BGR)
 
@@ -54,7 +52,7 @@ def angle_error(a, b):
     return abs(math.atan2(math.sin(a - b), math.cos(a - b)))
 
 
-@pytest.mark.parametrize("style", ["outside", "hole", "bright"])
+@pytest.mark.parametrize("style", ["hole", "ring"])
 def test_position_mode_finds_every_disc_and_heading_under_gradient_and_noise(style):
     image = draw_robots(style)
     found = detect_position(image)
@@ -103,6 +101,10 @@ def test_bad_config_and_dictionary_are_rejected():
         PositionConfig(window_px=100)
     with pytest.raises(ValueError, match="min_dot_px"):
         PositionConfig(min_dot_px=500.0)
+    with pytest.raises(ValueError, match="PositionConfig.edge_level"):
+        PositionConfig(edge_level=1.5)
+    with pytest.raises(ValueError, match="PositionConfig.window_px must be an integer"):
+        PositionConfig(window_px=101.0)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="unknown ArUco dictionary"):
         detect_aruco(np.zeros((50, 50), np.uint8), "DICT_NOPE")
 

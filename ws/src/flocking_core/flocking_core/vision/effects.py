@@ -1,9 +1,12 @@
-"""What a real lab camera adds to a rendered frame: the pixel -> world map, uneven lighting, sensor noise.
+"""What a real lab adds to a rendered frame: the pixel -> world map, floor texture, light, blur, sensor, JPEG.
 
 All arrays are image-shaped (height, width) with pixel (u, v) = (column, row); world coordinates are
-REP-103 metres on a horizontal plane.
+REP-103 metres on a horizontal plane. Everything random is drawn from ``numpy.random.default_rng``
+seeded with the render seed (and the frame index for what changes per frame): deterministic.
 """
 from __future__ import annotations
+
+import math
 
 import cv2
 import numpy as np
@@ -45,16 +48,92 @@ def floor_levels(world: World, x: np.ndarray, y: np.ndarray, floor: float, outsi
     return levels
 
 
-def lighting_gain(width: int, height: int, strength: float) -> np.ndarray:
-    """Return the illumination gain (float32 (H, W), at most 1): a left-right gradient and a vignette.
+def floor_texture(x: np.ndarray, y: np.ndarray, tile_m: float, grout_level: float, tile_jitter: float,
+                  scuffs: int, scuff_level: float, seed: int) -> np.ndarray:
+    """Return the floor's texture (float32 (H, W)), a factor (about 1) on its unlit grey level.
+
+    Square tiles of ``tile_m`` m (0: none) whose level varies by +-``tile_jitter`` (a fraction), with
+    grout lines 6 mm wide ``grout_level`` (a fraction, + lighter) off; ``scuffs`` streaks and stains
+    (0.02-0.3 m, lighter or darker by up to ``scuff_level``, a fraction), a few of them tape-bright
+    and thin. World-fixed, so the floor does not change between frames.
+    """
+    texture = np.ones(x.shape, dtype=np.float32)
+    rng = np.random.default_rng([seed, 0x71E5])
+    if tile_m > 0.0:
+        col, row = np.floor(x / tile_m), np.floor(y / tile_m)
+        key = (col.astype(np.int64) * 7919 + row.astype(np.int64) * 104729) % 1021
+        texture *= (1.0 + tile_jitter * (2.0 * rng.random(1021, dtype=np.float32) - 1.0))[key]
+        fx, fy = x - col * tile_m, y - row * tile_m
+        edge = np.minimum(np.minimum(fx, tile_m - fx), np.minimum(fy, tile_m - fy))
+        texture *= 1.0 + grout_level * np.clip(1.0 - edge / 0.003, 0.0, 1.0)
+    x_lo, x_hi, y_lo, y_hi = float(np.nanmin(x)), float(np.nanmax(x)), float(np.nanmin(y)), float(np.nanmax(y))
+    for k in range(scuffs):
+        cx, cy = rng.uniform(x_lo, x_hi), rng.uniform(y_lo, y_hi)
+        tape = k % 7 == 0  # a bright, thin strip of tape
+        length = rng.uniform(0.1, 0.5) if tape else rng.uniform(0.02, 0.3)
+        width = 0.015 if tape else length * rng.uniform(0.2, 1.0)
+        level = 3.0 if tape else scuff_level * rng.uniform(-1.0, 1.0)
+        a = rng.uniform(0.0, math.pi)
+        dx, dy = x - np.float32(cx), y - np.float32(cy)
+        along = dx * np.float32(math.cos(a)) + dy * np.float32(math.sin(a))
+        across = dy * np.float32(math.cos(a)) - dx * np.float32(math.sin(a))
+        shape = (along / np.float32(0.5 * length)) ** 2 + (across / np.float32(0.5 * width)) ** 2
+        texture += np.float32(level) * np.clip(1.2 - shape, 0.0, 1.0).clip(0.0, 1.0)
+    return np.maximum(texture, 0.05)
+
+
+def lighting_gain(width: int, height: int, strength: float, spots: int = 0, spot_gain: float = 0.0,
+                  seed: int = 0) -> np.ndarray:
+    """Return the illumination gain (float32 (H, W), at most 1): a left-right gradient, a vignette, spots.
 
     ``strength`` in [0, 1): the gain falls by ``strength`` across the image and by ``strength / 2``
-    towards the corners.
+    towards the corners; ``spots`` lamps (each a Gaussian a sixth of the image wide) add up to
+    ``spot_gain`` there; the result is normalised to a maximum of 1.
     """
     u = np.linspace(0.0, 1.0, width, dtype=np.float32)
     v = np.linspace(-1.0, 1.0, height, dtype=np.float32)
     r2 = ((2.0 * u - 1.0)[None, :] ** 2 + v[:, None] ** 2) / 2.0
-    return ((1.0 - strength * u)[None, :] * (1.0 - 0.5 * strength * r2)).astype(np.float32)
+    gain = ((1.0 - strength * u)[None, :] * (1.0 - 0.5 * strength * r2)).astype(np.float32)
+    if spots and spot_gain > 0.0:
+        rng = np.random.default_rng([seed, 0x5907])
+        cols, rows = np.arange(width, dtype=np.float32), np.arange(height, dtype=np.float32)
+        for _ in range(spots):
+            cu, cv, s = rng.uniform(0, width), rng.uniform(0, height), width / 6.0 * rng.uniform(0.6, 1.4)
+            gain += spot_gain * np.exp(-((cols[None, :] - cu) ** 2 + (rows[:, None] - cv) ** 2) / (2.0 * s * s))
+        gain /= gain.max()
+    return gain
+
+
+def light_factor(frame: int, fps: float, change: float, period_s: float) -> float:
+    """Return the whole-frame light factor (<= 1) at ``frame``: a slow swell of ``change`` (fraction)."""
+    if change <= 0.0:
+        return 1.0
+    t = frame / fps
+    return 1.0 - change * 0.5 * (1.0 - math.cos(2.0 * math.pi * t / period_s) * math.cos(0.37 * t))
+
+
+def bayer_sensor(image: np.ndarray, read_sigma: float, shot: float, seed: int, frame: int) -> np.ndarray:
+    """Return ``image`` as a colour sensor sees it: an RGGB mosaic with read and shot noise, demosaiced.
+
+    Noise variance (grey levels^2) is ``read_sigma^2 + shot * level``; the channels' gains differ
+    (R 0.85, G 1, B 0.75, as before white balance).
+    """
+    grey = image[:, :, 0].astype(np.float32) if image.ndim == 3 else image.astype(np.float32)
+    gains = np.ones(grey.shape, np.float32)
+    gains[0::2, 0::2], gains[1::2, 1::2] = 0.85, 0.75  # R at even rows/cols, B at odd rows/cols
+    raw = grey * gains
+    rng = np.random.default_rng([seed, frame, 0xBA7E])
+    raw += rng.standard_normal(raw.shape, dtype=np.float32) * np.sqrt(read_sigma ** 2 + shot * raw)
+    mosaic = np.clip(np.rint(raw), 0, 255).astype(np.uint8)
+    return np.ascontiguousarray(cv2.cvtColor(mosaic, cv2.COLOR_BayerRG2BGR))
+
+
+def jpeg(image: np.ndarray, quality: int) -> np.ndarray:
+    """Return ``image`` encoded as JPEG at ``quality`` (1-100) and decoded again (OpenCV)."""
+    ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise RuntimeError("JPEG encoding failed")
+    return np.asarray(cv2.imdecode(data, cv2.IMREAD_COLOR))
 
 
 class NoiseBank:
