@@ -142,7 +142,7 @@ def _circle_centre(points: np.ndarray) -> np.ndarray:
     origin = points.mean(axis=0)
     p = points - origin
     A = np.column_stack([2.0 * p, np.ones(len(p))])
-    solution = np.linalg.lstsq(A, (p ** 2).sum(axis=1), rcond=None)[0]
+    solution = np.linalg.solve(A.T @ A, A.T @ (p ** 2).sum(axis=1))
     return origin + solution[:2]
 
 
@@ -181,26 +181,25 @@ def _blob(patch: np.ndarray, config: PositionConfig, centre: tuple[float, float]
 
 
 def _on_plane(blob: _Blob, ring: np.ndarray | None, plane: MarkerPlane, config: PositionConfig,
-              origin: np.ndarray) -> tuple[np.ndarray, float] | None:
-    """Return the marker's centre (u, v) px and image heading (NaN: none), or None if not the marker's shape.
+              origin: np.ndarray) -> tuple[np.ndarray, np.ndarray | None] | None:
+    """Return the marker's centre (2,) on the plane (m) and its heading dot (2,) px (None: no heading).
 
-    The outline is checked on the plane (module doc, step 4). With a heading, the centre is the circle
-    fitted to the outline's back (more than 60 degrees from the heading): a blurred ring pulls the
-    front edge in, so there the radius tolerance is doubled.
+    None if the outline is not the marker's shape on the plane (module doc, step 4). With a heading,
+    the centre is the circle fitted to the outline's back (more than 60 degrees from the heading): a
+    blurred ring pulls the front edge in, so there the radius tolerance is doubled.
     """
     radius = plane.geometry.disc_radius
-    world = plane.to_world(blob.outline + origin)
+    points = blob.outline + origin
+    mapped = plane.to_world(points if ring is None else np.vstack([points, ring + origin]))
+    world, dot_w = (mapped, None) if ring is None else (mapped[:-1], mapped[-1])
     area, centre_w = _polygon(world)
     if abs(area / (math.pi * radius ** 2) - 1.0) > config.area_tolerance:
         return None
-    dot_w = None if ring is None else plane.to_world((ring + origin)[None, :])[0]
     if dot_w is not None and abs(math.hypot(*(dot_w - centre_w)) / plane.geometry.dot_offset - 1.0) > \
             config.dot_tolerance:
         dot_w = None
-    if dot_w is None:
-        if not _round(world, centre_w, radius, config.radius_tolerance):
-            return None
-        return plane.to_pixels(centre_w[None, :])[0], math.nan
+    if dot_w is None or ring is None:
+        return (centre_w, None) if _round(world, centre_w, radius, config.radius_tolerance) else None
     ahead = (dot_w - centre_w) / max(math.hypot(*(dot_w - centre_w)), 1e-12)
     spokes = world - centre_w
     back = spokes @ ahead < 0.5 * np.hypot(spokes[:, 0], spokes[:, 1])
@@ -210,13 +209,14 @@ def _on_plane(blob: _Blob, ring: np.ndarray | None, plane: MarkerPlane, config: 
     if not (_round(world[back], centre_w, radius, config.radius_tolerance) and
             _round(world[~back], centre_w, radius, 2.0 * config.radius_tolerance)):
         return None
-    centre = plane.to_pixels(centre_w[None, :])[0]
-    dot = ring + origin
-    return centre, math.atan2(dot[1] - centre[1], dot[0] - centre[0])
+    return centre_w, ring + origin
+
+
+_Measured = tuple[np.ndarray, "np.ndarray | None", float]  # centre (m on the plane, or px), dot px, area px^2
 
 
 def _measure(gray: np.ndarray, box: tuple[int, int, int, int, float, float], config: PositionConfig,
-             plane: MarkerPlane | None) -> Detection | None:
+             plane: MarkerPlane | None) -> _Measured | None:
     """Measure the marker in the region ``box`` of ``gray``; None if it is not one (module doc, steps 2-5)."""
     x, y, w, h, u, v = box
     patch = cv2.GaussianBlur(gray[y:y + h, x:x + w], (3, 3), 0).astype(np.float32)
@@ -229,15 +229,11 @@ def _measure(gray: np.ndarray, box: tuple[int, int, int, int, float, float], con
     origin = np.array([x, y], dtype=np.float64)
     if plane is not None:
         measured = _on_plane(blob, ring, plane, config, origin)
-        if measured is None:
-            return None
-        return Detection(float(measured[0][0]), float(measured[0][1]), measured[1], -1, area_px)
+        return None if measured is None else (measured[0], measured[1], area_px)
     if not config.min_body_px <= area_px <= config.max_body_px or \
             not _round(blob.outline, centre_px, math.sqrt(area_px / math.pi), 2.0 * config.radius_tolerance):
         return None
-    centre = centre_px + origin
-    heading = math.nan if ring is None else math.atan2(ring[1] + y - centre[1], ring[0] + x - centre[0])
-    return Detection(float(centre[0]), float(centre[1]), heading, -1, area_px)
+    return centre_px + origin, None if ring is None else ring + origin, area_px
 
 
 def detect_position(image: np.ndarray, config: PositionConfig | None = None,
@@ -250,11 +246,17 @@ def detect_position(image: np.ndarray, config: PositionConfig | None = None,
     """
     config = config or PositionConfig()
     gray = to_gray(image)
+    measured = [m for m in (_measure(gray, box, config, plane) for box in
+                            _boxes(_candidates(gray, config), gray.shape, config, plane)) if m is not None]
+    if not measured:
+        return []
+    centres = np.array([m[0] for m in measured])
+    if plane is not None:
+        centres = plane.to_pixels(centres)
     found = []
-    for box in _boxes(_candidates(gray, config), gray.shape, config, plane):
-        detection = _measure(gray, box, config, plane)
-        if detection is not None:
-            found.append(detection)
+    for (u, v), (_, dot, area) in zip(centres, measured):
+        heading = math.nan if dot is None else math.atan2(dot[1] - v, dot[0] - u)
+        found.append(Detection(float(u), float(v), heading, -1, area))
     return _unique(found)
 
 
