@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numpy as np
 import pytest
@@ -159,3 +160,34 @@ def test_ten_robots_of_an_engine_trial_keep_their_identities():
         assert (frame.state != LOST).all()
         error = np.hypot(*(frame.poses[:, :2] - poses[:, :2]).T)
         assert error[frame.state == TRACKED].max() < 0.015 and error.max() < 0.06
+
+
+def sweep_under_a_bar(frames: int = 240) -> tuple[np.ndarray, Callable[[int, int], bool]]:
+    """Six robots of a flock (0.26 m apart, 0.2 m/s along +x, slowly turning) and a bar sweeping back over them.
+
+    The bar (0.15 m wide, moving -x at 0.35 m/s) hides each robot for about a second (longer than
+    ``coast_s``), neighbours one after another: each re-appears while its neighbours are lost.
+    """
+    grid = np.array([[0.0, 0.0], [0.26, 0.0], [0.52, 0.0], [0.0, 0.26], [0.26, 0.26], [0.52, 0.26]]) + 1.0
+    t = np.arange(frames) / FPS
+    heading = 0.15 * np.sin(t / 3.0)
+    x = np.cumsum(0.2 * np.cos(heading)) / FPS
+    y = np.cumsum(0.2 * np.sin(heading)) / FPS
+    truth = np.stack([np.column_stack([gx + x, gy + y, heading]) for gx, gy in grid], axis=1)
+    bar_x = 2.6 - 0.35 * t
+
+    def hidden(f: int, k: int) -> bool:
+        return bool(abs(truth[f, k, 0] - bar_x[f]) < 0.075 + 0.1)  # the bar plus the marker's radius
+
+    return truth, hidden
+
+
+def test_a_bar_sweeping_over_a_flock_never_swaps_and_every_robot_comes_back():
+    truth, hidden = sweep_under_a_bar()
+    frames = run(PositionTracker(truth[0]), truth, drop=hidden)
+    assert any(fr.state.tolist().count(LOST) >= 2 for fr in frames)  # neighbours lost at once
+    for f, fr in enumerate(frames):
+        seen = fr.state == TRACKED
+        error = np.hypot(*(fr.poses[seen, :2] - truth[f, seen, :2]).T)
+        assert error.size == 0 or error.max() < 0.05, f"frame {f}: a track is on another robot"
+    assert (frames[-1].state == TRACKED).all()

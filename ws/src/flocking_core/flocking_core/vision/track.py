@@ -10,11 +10,16 @@ detection with id k goes to track k directly, if within the gate grown by
 
 A track without a detection COASTS (its pose is the prediction) for up to ``coast_s`` and is then LOST
 (its pose is NaN: no guess is ever published). Re-acquisition rule without ids: after the assignment,
-an unassigned detection d is given to a LOST track j only if it is unambiguous both ways: j is the only
-LOST track within the re-acquisition radius of d, d is the only unassigned detection within the radius
-of j, and d is farther than ``gate_m`` from every active track's prediction. The radius is
-``gate_m + max_speed * (time since j was last seen)``, capped at ``reacquire_m``. Detections left over
-(more markers than robots, a false blob, an ambiguous one) are ignored and counted in ``extra``.
+the unassigned detections farther than ``gate_m`` from every active track's prediction are candidates
+for the LOST tracks. A LOST robot may be within ``gate_m + drift_speed * age`` of its constant-velocity
+prediction (age: time since it was last seen; the robots of a flock keep their course, so the
+prediction is better than a disc of ``max_speed * age``). The LOST tracks and candidates are paired by
+optimal assignment on the distance to the predictions, and a pair (j, d) is taken only if d is within
+``reacquire_m`` of j's prediction and it is unambiguous: every other LOST track that may be at d, and
+every other candidate within j's reach, is at least 1 / ``reacquire_ratio`` times as far. Otherwise the
+track stays LOST (a swap is worse than a lost track: the trial fails a lost robot, it never gives one
+robot's sensing to another). Detections left over (more markers than robots, a false blob, an
+ambiguous one) are ignored and counted in ``extra``.
 
 Heading: the marker's heading when it has one (``heading_from`` "marker" or "auto"), else the direction
 of the smoothed velocity when faster than ``motion_speed`` ("motion" or "auto"), else the last heading.
@@ -34,7 +39,7 @@ _FAR = 1e9
 
 @dataclass(frozen=True)
 class TrackerConfig:
-    """Tracker settings: gate_m, reacquire_m (m), coast_s (s), max_speed, motion_speed (m/s)."""
+    """Tracker settings: gate_m, reacquire_m (m), coast_s (s), max_speed, motion_speed, drift_speed (m/s)."""
 
     gate_m: float = 0.15
     coast_s: float = 0.5
@@ -44,12 +49,16 @@ class TrackerConfig:
     motion_speed: float = 0.03  # below it the motion gives no heading
     velocity_gain: float = 0.5  # weight of the newest velocity measurement in the smoothed velocity
     reacquire_m: float = 0.5
+    drift_speed: float = 0.15  # m/s: how far a LOST robot may stray from its constant-velocity prediction per s
+    reacquire_ratio: float = 0.5  # a rival within 1/ratio times the pair's distance makes a re-acquisition ambiguous
 
     def __post_init__(self) -> None:
-        for name in ("gate_m", "coast_s", "max_speed", "motion_speed", "reacquire_m"):
+        for name in ("gate_m", "coast_s", "max_speed", "motion_speed", "reacquire_m", "drift_speed"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"TrackerConfig.{name} must be a finite number >= 0, got {value!r}")
+        if not 0.0 < self.reacquire_ratio <= 1.0:
+            raise ValueError(f"TrackerConfig.reacquire_ratio must be in (0, 1], got {self.reacquire_ratio!r}")
         if not 0.0 < self.velocity_gain <= 1.0:
             raise ValueError(f"TrackerConfig.velocity_gain must be in (0, 1], got {self.velocity_gain!r}")
         if not isinstance(self.min_hits, int) or self.min_hits < 1:
@@ -155,6 +164,7 @@ class PositionTracker:
 
     def _reacquire(self, det: np.ndarray, predicted: np.ndarray, match: np.ndarray) -> None:
         """Give LOST tracks the unassigned detections that are unambiguously theirs (module docstring)."""
+        cfg = self.config
         lost = np.flatnonzero(self.lost)
         free = np.setdiff1d(np.arange(len(det)), match[match >= 0])
         if len(lost) == 0 or len(free) == 0:
@@ -162,18 +172,27 @@ class PositionTracker:
         active = np.flatnonzero(~self.lost)
         if len(active):
             near = np.linalg.norm(predicted[active, None, :] - det[None, free, :2], axis=2).min(axis=0)
-            free = free[near > self.config.gate_m]
-        radius = np.minimum(self.config.gate_m + self.config.max_speed * (self.t - self.seen[lost]),
-                            self.config.reacquire_m)
-        inside = np.linalg.norm(self.position[lost, None, :] - det[None, free, :2], axis=2) <= radius[:, None]
-        for a, b in zip(*np.nonzero(inside)):
-            if inside[a].sum() == 1 and inside[:, b].sum() == 1:
-                j = lost[a]
-                match[j] = free[b]
-                self.lost[j] = False
-                self.hits[j] = 0
-                self.velocity[j] = 0.0
-                self.seen[j] = self.t
+            free = free[near > cfg.gate_m]
+        age = self.t - self.seen[lost]
+        # where each lost robot may be: its prediction, give or take what its velocity may have changed
+        reach = cfg.gate_m + cfg.drift_speed * age
+        dist = np.linalg.norm(predicted[lost, None, :] - det[None, free, :2], axis=2)
+        could = dist <= reach[:, None]
+        rows, cols = linear_sum_assignment(np.where(could, dist, _FAR))
+        for a, b in zip(rows, cols):
+            if not could[a, b] or dist[a, b] > cfg.reacquire_m:
+                continue
+            row, col = could[a].copy(), could[:, b].copy()
+            row[b], col[a] = False, False
+            rivals = np.concatenate([dist[a][row], dist[:, b][col]])
+            if rivals.size and rivals.min() * cfg.reacquire_ratio < dist[a, b]:
+                continue  # another lost robot or another detection is nearly as likely: stay LOST
+            j = lost[a]
+            match[j] = free[b]
+            self.lost[j] = False
+            self.hits[j] = 0
+            self.velocity[j] = 0.0
+            self.seen[j] = self.t
 
     def _assign_ids(self, det: np.ndarray, marker: np.ndarray, predicted: np.ndarray) -> np.ndarray:
         """Give the detection with marker id k to track k if within the grown gate (anywhere if LOST); closest wins."""
