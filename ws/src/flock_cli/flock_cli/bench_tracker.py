@@ -7,7 +7,8 @@ detected (``flocking_core.vision.detect``), or with ``--detections truth`` the g
 into the camera with pixel noise and mapped back through the calibration; then tracked
 (``PositionTracker``, a fresh one per trial, initialised from the start poses) and scored
 (``TrackingScorer``). Frames/s and latency cover detection + world mapping + tracking (one thread), not
-rendering (the camera's job). ``--sweep`` measures the ID-switch rate over speeds and frame rates.
+rendering (the camera's job). ``--sweep`` measures the ID-switch rate over speeds and frame rates. ``--ros``
+runs the real tracker node on frames from a camera process instead (``flock_cli.bench_tracker_ros``).
 """
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Iterator
 
 import numpy as np
+
+from flock_cli.bench_tracker_ros import add_ros_arguments, bench_tracker_ros
 
 if TYPE_CHECKING:  # the vision stack (OpenCV, motmetrics) is imported when the bench runs, not with the CLI
     from flocking_core.vision.camera import CameraModel
@@ -184,7 +187,11 @@ def bench_mode(args: argparse.Namespace, trials: list[tuple[np.ndarray, np.ndarr
 
 
 def bench_tracker(args: argparse.Namespace) -> dict[str, Any]:
-    """``flock bench tracker``: both marker modes (or the sweep); return the figures for the JSON line."""
+    """``flock bench tracker``: both marker modes (or the sweep, or ``--ros``); return the figures for the JSON line."""
+    if args.ros:
+        args.seconds = 20.0 if args.seconds is None else args.seconds
+        return bench_tracker_ros(args)
+    args.seconds = 60.0 if args.seconds is None else args.seconds
     if args.seconds <= 0 or args.fps <= 0 or args.speed <= 0:
         raise ValueError("--seconds, --fps and --speed must be positive")
     trials = list(simulate(args.world, args.seconds, args.seed))
@@ -241,7 +248,8 @@ def plot_sweep(rows: list[dict[str, Any]], path: str, robot_speed: float) -> Non
 def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``flock bench tracker``."""
     parser.add_argument("--world", default="obs1")
-    parser.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per mode (several trials)")
+    parser.add_argument("--seconds", type=float, default=None,
+                        help="simulated seconds per mode, several trials (default 60; --ros: seconds measured, 20)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first trial and of the camera")
     parser.add_argument("--fps", type=float, default=30.0, help="camera frame rate")
     parser.add_argument("--speed", type=float, default=1.0, help="replay speed factor of the trajectories")
@@ -258,3 +266,4 @@ def add_tracker_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plot", default="", metavar="PNG", help="with --sweep: draw the ID-switch rates here")
     parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 2.0, 4.0, 8.0, 16.0])
     parser.add_argument("--rates", type=float, nargs="+", default=[10.0, 15.0, 30.0])
+    add_ros_arguments(parser)

@@ -60,6 +60,13 @@ def declare_parameters(node: ParameterSink) -> None:
     node.declare_parameter("max_speed", 0.5, float_range("robots' top speed (m/s)", 0.0, 10.0, read_only=True))
     node.declare_parameter("heading_from", "auto", text(f"heading source: {', '.join(HEADING_SOURCES)}",
                                                         read_only=True))
+    node.declare_parameter("transport", "raw", text(
+        "camera frames as image_transport names them: raw (/camera/image_raw, sensor_msgs/Image) or compressed "
+        "(/camera/image_raw/compressed, sensor_msgs/CompressedImage JPEG or PNG)", read_only=True))
+    node.declare_parameter("opencv_threads", 1, int_range(
+        "OpenCV worker threads of the process when frames come from the camera topics (0 = OpenCV's default, one "
+        "per core): between calls idle workers spin, 20-25 % of a core at 30 fps for no gain in latency", 0, 64,
+        read_only=True))
     declare_detector_parameters(node)
 
 

@@ -4,12 +4,16 @@ Subscribes to ``/sim/poses`` (geometry_msgs/PoseArray, world frame, reliable) an
 ``timer`` (a lab camera, real time), at ``rate`` Hz of the node's clock (simulated time when
 ``use_sim_time``) renders the latest poses; with ``trigger`` = ``poses`` (lockstep studies) it renders every
 pose message at once, stamped with the message's stamp (one frame per simulated cycle). It renders with
-``flocking_core.vision.render.Renderer`` and publishes ``/camera/image_raw`` (sensor_msgs/Image, bgr8, or
-mono8 with ``mono``) and ``/camera/camera_info`` (sensor_msgs/CameraInfo) with the same stamp (the render
-time), both with sensor QoS (reliable with ``reliable``, as in the simulated lab). Velocities for the motion
-blur are the differences of the last two pose messages. A dropped frame publishes neither message. With
-``calibration_out`` set, the exact floor calibration of the camera is written there at start-up, for the
-tracker.
+``flocking_core.vision.render.Renderer`` and publishes, with ``transport`` = ``raw``, ``/camera/image_raw``
+(sensor_msgs/Image in ``encoding``: bgr8, or mono8 with ``mono``, or any of ``flocking_ros.image_io``'s
+RAW_ENCODINGS such as yuv422 or bayer_rggb8, as real drivers send them), with ``compressed``
+``/camera/image_raw/compressed`` (sensor_msgs/CompressedImage, ``compressed_format`` jpeg of
+``jpeg_quality`` or png, as image_transport's compressed plugin), and ``/camera/camera_info``
+(sensor_msgs/CameraInfo) with the same stamp (the render time), all with sensor QoS (reliable with
+``reliable``, as in the simulated lab). Velocities for the motion blur are the differences of the last two
+pose messages. A dropped frame publishes neither message. With ``calibration_out`` set, the exact floor
+calibration of the camera is written there at start-up, for the tracker. Frames of megabytes need the
+camera DDS profile in this process's environment (``flocking_ros.camera_dds``) to reach another process whole.
 """
 from __future__ import annotations
 
@@ -21,7 +25,7 @@ import numpy as np
 from geometry_msgs.msg import PoseArray
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from flocking_core.ld.robot import load_robot
 from flocking_core.vision.camera import Calibration, CameraModel, save_calibration
@@ -40,10 +44,12 @@ from flocking_ros.adapter import (
     stamp_ns,
     text,
 )
-from flocking_ros.image_io import camera_info_msg, image_to_msg
+from flocking_ros.camera_dds import retain_frame_buffers
+from flocking_ros.image_io import CODECS, RAW_ENCODINGS, camera_info_msg, compressed_to_msg, image_to_msg
 from flocking_ros.spin import run_node
 
 TRIGGERS = ("timer", "poses")
+TRANSPORTS = ("raw", "compressed")
 
 
 def declare_camera_parameters(node: Node) -> dict[str, Any]:
@@ -77,6 +83,12 @@ def declare_camera_parameters(node: Node) -> dict[str, Any]:
     declare("reliable", False, ParameterDescriptor(description=(
         "publish frames reliable (a tracker subscribing reliable gets every frame whole; a best-effort one still "
         "matches) instead of best effort keep last 1, the camera-driver convention"), read_only=True))
+    declare("encoding", "", text(f"raw transport: the frames' encoding, one of {', '.join(RAW_ENCODINGS)} "
+                                 "('' = bgr8, or mono8 with mono)", True))
+    declare("transport", "raw", text("raw (/camera/image_raw, Image) or compressed (/camera/image_raw/compressed, "
+                                     "CompressedImage)", True))
+    declare("compressed_format", "jpeg", text("compressed transport: jpeg or png", True))
+    declare("jpeg_quality", 90, int_range("compressed transport: JPEG quality", 1, 100, True))
     declare("frame_id", "overhead_camera", text("frame_id of the image and camera_info", True))
     declare("calibration_out", "", text("write the camera's exact calibration YAML here ('' = no)",
                                                        True))
@@ -122,7 +134,11 @@ class CameraNode(Node):
         self.velocities: np.ndarray | None = None
         self._pose_ns = 0
         qos = FRAMES_RELIABLE if p["reliable"] else SENSOR
-        self.image_pub = self.create_publisher(Image, "/camera/image_raw", qos, event_callbacks=QUIET_PUB)
+        self._check_format(p)
+        retain_frame_buffers()  # frame-sized buffers stay in the process: no page faults per frame
+        kind, topic = (CompressedImage, "/camera/image_raw/compressed") if self.compressed else \
+            (Image, "/camera/image_raw")
+        self.image_pub = self.create_publisher(kind, topic, qos, event_callbacks=QUIET_PUB)
         self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", qos, event_callbacks=QUIET_PUB)
         self.create_subscription(PoseArray, "/sim/poses", self._on_poses, RELIABLE, event_callbacks=QUIET_SUB)
         self.mono = bool(p["mono"])
@@ -131,6 +147,18 @@ class CameraNode(Node):
             raise ValueError(f"trigger must be one of {', '.join(TRIGGERS)}, got '{self.trigger}'")
         if self.trigger == "timer":
             self.create_timer(1.0 / float(p["rate"]), self._on_timer)
+
+    def _check_format(self, p: dict[str, Any]) -> None:
+        """Read the transport, encoding and compressed format; ValueError naming a bad one."""
+        transport, codec = str(p["transport"]), str(p["compressed_format"])
+        self.encoding = str(p["encoding"]) or ("mono8" if p["mono"] else "bgr8")
+        if transport not in TRANSPORTS:
+            raise ValueError(f"transport must be one of {', '.join(TRANSPORTS)}, got '{transport}'")
+        if self.encoding not in RAW_ENCODINGS:
+            raise ValueError(f"encoding must be one of {', '.join(RAW_ENCODINGS)}, got '{self.encoding}'")
+        if codec not in CODECS:
+            raise ValueError(f"compressed_format must be one of {', '.join(CODECS)}, got '{codec}'")
+        self.compressed, self.codec, self.quality = transport == "compressed", codec, int(p["jpeg_quality"])
 
     def _on_poses(self, msg: PoseArray) -> None:
         """Keep the latest ground-truth poses (n, 3) and their finite-difference velocities (n, 3)."""
@@ -159,9 +187,12 @@ class CameraNode(Node):
         if image is None:
             self.dropped += 1
             return
-        if self.mono:
-            image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-        self.image_pub.publish(image_to_msg(image, ns, self.frame_id))
+        if self.compressed:
+            if self.mono:
+                image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+            self.image_pub.publish(compressed_to_msg(image, ns, self.frame_id, self.codec, self.quality))
+        else:
+            self.image_pub.publish(image_to_msg(image, ns, self.frame_id, self.encoding))
         self.info_pub.publish(camera_info_msg(self.calibration, ns, self.frame_id))
 
 

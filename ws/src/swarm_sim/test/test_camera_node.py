@@ -120,3 +120,58 @@ def test_camera_rejects_bad_parameters(context: Any) -> None:
         CameraNode(context=context, parameter_overrides=[Parameter("occlusion", value=[1.0, 2.0, 3.0])])
     with pytest.raises(ModelError, match="marker_mode"):
         CameraNode(context=context, parameter_overrides=[Parameter("marker_mode", value="qr")])
+    for name, value in (("encoding", "yuv999"), ("transport", "theora"), ("compressed_format", "webp")):
+        with pytest.raises(ValueError, match=name):
+            CameraNode(context=context, parameter_overrides=[Parameter(name, value=value)])
+
+
+@pytest.mark.parametrize("params,kind", [({"encoding": "yuv422"}, "raw"), ({"encoding": "bayer_grbg8"}, "raw"),
+                                         ({"transport": "compressed", "jpeg_quality": 80}, "compressed"),
+                                         ({"transport": "compressed", "compressed_format": "png", "mono": True},
+                                          "compressed")])
+def test_camera_publishes_drivers_encodings(context: Any, params: dict[str, Any], kind: str) -> None:
+    """Publish the encodings and the compressed transport of real drivers; robots bright where projected."""
+    from geometry_msgs.msg import PoseArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import CompressedImage, Image
+
+    from flocking_ros.adapter import RELIABLE, SENSOR, fill_pose_array
+    from flocking_ros.image_io import image_from_compressed, image_from_msg
+    from swarm_sim.camera_node import CameraNode
+
+    overrides = [Parameter("width", value=480), Parameter("height", value=270), Parameter("rate", value=20.0),
+                 Parameter("drop_probability", value=0.0)] + [Parameter(k, value=v) for k, v in params.items()]
+    camera = CameraNode(context=context, parameter_overrides=overrides)
+    probe = Node("camera_probe", context=context)
+    frames: list[Any] = []
+    if kind == "raw":
+        probe.create_subscription(Image, "/camera/image_raw", frames.append, SENSOR)
+    else:
+        probe.create_subscription(CompressedImage, "/camera/image_raw/compressed", frames.append, SENSOR)
+    pub = probe.create_publisher(PoseArray, "/sim/poses", RELIABLE)
+    poses = np.array([[1.0, 1.0, 0.0], [5.0, 2.0, 1.5], [3.0, 5.5, -1.0]])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(camera)
+    executor.add_node(probe)
+    try:
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline and not frames:
+            msg = PoseArray()
+            fill_pose_array(msg, poses, 0)
+            pub.publish(msg)
+            executor.spin_once(timeout_sec=0.05)
+        assert frames
+        if kind == "raw":
+            assert frames[0].encoding == params["encoding"]
+            grey = image_from_msg(frames[0], grey=True)
+        else:
+            assert frames[0].format.startswith("mono8; png" if params.get("mono") else "bgr8; jpeg")
+            grey = image_from_compressed(frames[0], grey=True)
+        uv = np.rint(camera.calibration.world_to_pixels(poses[:, :2])).astype(int)
+        assert grey.shape == (270, 480) and (grey[uv[:, 1], uv[:, 0]] > 75).all()
+    finally:
+        executor.shutdown()
+        probe.destroy_node()
+        camera.destroy_node()
