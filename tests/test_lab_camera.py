@@ -8,6 +8,7 @@ answer against it; ``flock tracker params --check`` refuses a bad settings file 
 """
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -148,3 +149,34 @@ def test_flock_tracker_snapshot_saves_a_frame_of_the_camera(tmp_path: Path) -> N
     assert image is not None and image.shape == (1080, 1920, 3)
     missing = _flock("tracker", "snapshot", "--camera-source", str(tmp_path / "none.avi"), "--out", "x.png")
     assert missing.returncode == 2 and "cannot open camera source" in missing.stderr
+
+
+def test_flock_tracker_run_takes_a_camera_drivers_compressed_frames(ros_env_factory: Any, tmp_path: Path) -> None:
+    from flocking_ros.camera_dds import camera_dds_env
+
+    calibration = tmp_path / "calibration.yaml"
+    save_calibration(Calibration.from_camera(CameraModel.default(with_robot_count("obs1", 10).arena_side)),
+                     calibration)
+    with ros_env_factory(63):
+        run = subprocess.Popen([sys.executable, "-m", "flock_cli", "tracker", "run", "--camera-source", "ros",
+                                "--camera-transport", "compressed", "--calibration", str(calibration)],
+                               stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        driver = subprocess.Popen([sys.executable, "-m", "flock_cli.bench_camera", "--encoding", "jpeg", "--fps", "15",
+                                   "--seconds", "120", "--warmup", "0", "--loop", "8"],
+                                  env=dict(os.environ, **camera_dds_env()), stdin=subprocess.DEVNULL,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            lines: list[str] = []
+            threading.Thread(target=_collect, args=(run, lines), daemon=True).start()
+            assert _wait(lambda: any("overhead_tracker OK" in line for line in lines), 150), lines
+            status = _flock("tracker", "status")
+            assert status.returncode == 0 and "tracks: 0 TRACKED" in status.stdout, status
+        finally:
+            for proc in (driver, run):
+                proc.terminate()
+            for proc in (driver, run):
+                try:
+                    proc.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()

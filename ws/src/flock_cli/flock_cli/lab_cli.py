@@ -60,8 +60,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     lab.add_argument("--peers", default="", metavar="H1,H2", help="static peers (the robots' addresses)")
     lab.add_argument("--time-scale", type=float, default=1.0, help="simulated seconds per wall second (0.1..20)")
     lab.add_argument("--camera-source", default="", metavar="SRC",
-                     help="a real lab: the tracker reads this camera (cv2.VideoCapture device index, file or URL); no "
-                     "simulator, wall clock, robots driven between trials (needs --calibration)")
+                     help="a real lab: the tracker reads this camera (cv2.VideoCapture device index, file or URL), or "
+                     "'ros': a ROS camera driver's /camera/image_raw (see --camera-transport); no simulator, wall "
+                     "clock, robots driven between trials (needs --calibration)")
     lab.add_argument("--calibration", default="", metavar="CAL.yaml", help="the camera's calibration (flock calibrate)")
     add_tracker_options(lab)
     lab.add_argument("--local-robots", action="store_true", help="run the LD nodes here too (a one-machine check)")
@@ -85,6 +86,9 @@ def add_tracker_options(lab: argparse.ArgumentParser) -> None:
     lab.add_argument("--camera-rate", type=float, default=None, metavar="HZ",
                      help="with --camera-source: 0 = the source's own rate (a file plays at its fps, with its "
                      "timestamps), > 0 asks the device for it or plays a file at it")
+    lab.add_argument("--camera-transport", choices=("raw", "compressed"), default=None,
+                     help="with --camera-source ros: the driver's /camera/image_raw (raw) or its "
+                     "/camera/image_raw/compressed (JPEG or PNG)")
     lab.add_argument("--at-end", choices=("stop", "loop"), default=None,
                      help="with a video file as --camera-source: stop at its end (the default) or loop it")
 
@@ -96,7 +100,7 @@ def tracker_settings(args: argparse.Namespace) -> dict[str, object]:
     values: dict[str, object] = dict(load_settings(args.tracker_config)) if args.tracker_config else {}
     table = ParameterTable().declared
     flags = {"marker_mode": args.marker_mode, "marker_height": args.marker_height, "rate": args.camera_rate,
-             "at_end": args.at_end}
+             "at_end": args.at_end, "transport": args.camera_transport}
     for name, value in flags.items():
         if value is not None:
             values[name] = check_value(name, value, table[name], f"--{name.replace('_', '-')}")
@@ -213,6 +217,12 @@ def _wait_workstation(args: argparse.Namespace, timeout: float = 120.0) -> int:
 def _print_robot_commands(args: argparse.Namespace, robots: int, robot_option: str, server: str) -> None:
     """Print what the lab runs and the command each robot must run."""
     where = f"discovery server {server}" if server else f"discovery {args.discovery}"
+    if args.camera_source == "ros":
+        from flocking_ros.camera_dds import camera_dds_env
+
+        driver = " ".join(f"{k}={v}" for k, v in camera_dds_env().items())
+        print(f"flock lab: the tracker takes a camera driver's frames; start the driver with {driver} so that its "
+              "frames reach the tracker whole (docs/TRACKER.md, Frames from a camera driver)", file=sys.stderr)
     floor = f"tracker on {args.camera_source}" if args.camera_source else \
         f"simulator ({args.world}, real time x{args.time_scale:g}, sensing {args.sensing})"
     print(f"flock lab: {floor} and trial manager up; {where}; "

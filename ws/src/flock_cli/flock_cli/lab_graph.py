@@ -19,6 +19,7 @@ from typing import Any
 
 from flock_cli.graph_config import GraphConfig, ros_args
 
+DRIVER_SOURCE = "ros"  # --camera-source ros: a ROS camera driver's topics, not a camera read by the tracker
 CAMERA_DEFAULTS: dict[str, Any] = {"width": 1920, "height": 1080, "tilt_deg": 3.0, "mount_height": 4.5, "k1": -0.1,
                                    "marker_mode": "position"}
 
@@ -45,8 +46,8 @@ def lab_commands(config: GraphConfig, robots: int, sim: dict[str, Any]) -> dict[
     commands: dict[str, list[str]] = {}
     common = {"use_sim_time": not config.camera_source, "world": config.world}
     if config.camera_source:
-        params = dict(config.tracker, **common, robots=robots, calibration=config.calibration,
-                      source=config.camera_source)
+        source = "" if config.camera_source == DRIVER_SOURCE else config.camera_source
+        params = dict(config.tracker, **common, robots=robots, calibration=config.calibration, source=source)
         commands["overhead_tracker"] = [python, "-m", "overhead_tracker.tracker_node", *ros_args(params)]
     elif config.sensing == "tracker":
         camera = dict(CAMERA_DEFAULTS, **config.camera)

@@ -40,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "(and with --foxglove the live view: the annotated image in Foxglove), supervised, and "
                              "print each change of its diagnostics level. No robot gets sensing: there is no trial.")
     run.add_argument("--camera-source", required=True, metavar="SRC",
-                     help="cv2.VideoCapture device index, file or URL")
+                     help="cv2.VideoCapture device index, file or URL, or 'ros': a camera driver's /camera/image_raw")
     run.add_argument("--calibration", required=True, metavar="CAL.yaml", help="the camera's calibration")
     run.add_argument("--world", default="obs1", metavar="NAME|PATH")
     run.add_argument("--robots", type=int, default=0, help="robots tracked (0 = the world's count)")
