@@ -120,7 +120,7 @@ def test_aruco_ids_are_used_directly():
 def test_heading_from_motion_without_marker():
     t = np.arange(30) / FPS
     poses = np.column_stack([t * 0.2, t * 0.2, np.full(30, math.nan)])[:, None, :]
-    tracker = PositionTracker(np.array([[0.0, 0.0, 0.0]]), TrackerConfig(heading_from="auto"))
+    tracker = PositionTracker(np.array([[0.0, 0.0, math.nan]]), TrackerConfig(heading_from="auto"))  # not known
     frame = None
     for k in range(30):
         frame = tracker.update(t[k], poses[k])

@@ -89,8 +89,9 @@ class Initialisation:
         """Return a few lines for the operator: the numbering, the ignored markers and the robots not seen."""
         lines = [f"tracks initialised from {self.detections} detections:"]
         for k, (x, y, heading) in enumerate(self.poses):
-            lines.append(f"  robot {k}: " + ("not in view (LOST until its marker shows)" if np.isnan(x) else
-                                             f"x {x:.3f} m, y {y:.3f} m, heading {np.degrees(heading):.1f} deg"))
+            where = f"x {x:.3f} m, y {y:.3f} m, heading " + \
+                (f"{np.degrees(heading):.1f} deg" if np.isfinite(heading) else "not seen (no heading mark)")
+            lines.append(f"  robot {k}: " + ("not in view (LOST until its marker shows)" if np.isnan(x) else where))
         if self.ignored_ids:
             lines.append(f"  ignored marker ids (not robots 0..{len(self.poses) - 1}): "
                          f"{', '.join(map(str, self.ignored_ids))}")
@@ -111,7 +112,6 @@ def initial_order(detections: np.ndarray, ids: np.ndarray | None, robots: int) -
         k = int(np.argmin(gaps))
         raise ValueError(f"robots at x {poses[k, 0]:.3f} m and {poses[k + 1, 0]:.3f} m are less than {ORDER_GAP} m "
                          "apart in x: line robots 0..n-1 up along +x so that the numbering by x is clear")
-    poses[np.isnan(poses[:, 2]), 2] = 0.0
     return Initialisation(poses, robots)
 
 
@@ -127,7 +127,6 @@ def _order_by_id(detections: np.ndarray, ids: np.ndarray, robots: int) -> Initia
         raise ValueError(f"marker id(s) {values[counts > 1].tolist()} seen more than once: one tag per robot")
     poses = np.full((robots, 3), np.nan)
     poses[seen] = detections[inside]
-    poses[seen[np.isnan(poses[seen, 2])], 2] = 0.0
     missing = tuple(int(k) for k in np.setdiff1d(np.arange(robots), seen))
     return Initialisation(poses, int(detections.shape[0]), ignored, missing)
 
@@ -154,7 +153,7 @@ class TrackingPipeline:
     def reset(self, poses: np.ndarray, t: float) -> None:
         """Start the tracks at ``poses`` (robots, 3) world, time ``t`` (s); a NaN row starts that track LOST."""
         poses = np.asarray(poses, dtype=np.float64)
-        if poses.shape != (self.robots, 3) or not np.isfinite(poses).all(axis=1).any():
+        if poses.shape != (self.robots, 3) or not np.isfinite(poses[:, :2]).all(axis=1).any():
             raise ValueError(f"start poses must have shape ({self.robots}, 3) with a finite row, got {poses.shape}")
         self.tracker = PositionTracker(poses, self.config, t0=t)
 

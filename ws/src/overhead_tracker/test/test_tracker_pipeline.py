@@ -79,7 +79,7 @@ def test_initial_order_rules() -> None:
     assert np.array_equal(by_id.poses, POSES[[1, 2, 0]]) and by_id.missing == () and by_id.ignored_ids == ()
     no_heading = shuffled.copy()
     no_heading[:, 2] = np.nan
-    assert np.all(initial_order(no_heading, None, 3).poses[:, 2] == 0.0)
+    assert np.isnan(initial_order(no_heading, None, 3).poses[:, 2]).all()  # not made up: the tracker learns it
     with pytest.raises(ValueError, match="exactly 3"):
         initial_order(POSES[:2], None, 3)
     close = POSES.copy()

@@ -1,7 +1,8 @@
 """Tracking robots by position: identities kept from frame to frame, never silently swapped.
 
 World frame REP-103 (metres, radians). Each of the n robots has one track, initialised from the trial's
-known start poses (a row of NaN: that robot's track starts LOST, e.g. an ArUco id not yet seen). Per
+known start poses (a row of NaN: that robot's track starts LOST, e.g. an ArUco id not yet seen; a NaN
+heading: not known yet). Per
 frame, each active track (TRACKED or COASTING) predicts its position with constant velocity, and the
 detections are assigned to the active tracks by ``scipy.optimize.linear_sum_assignment`` on the distance
 to the prediction; a pair farther apart than ``gate_m`` is never made. In ArUco mode (``ids`` given) a
@@ -22,7 +23,9 @@ robot's sensing to another). Detections left over (more markers than robots, a f
 ambiguous one) are ignored and counted in ``extra``.
 
 Heading: the marker's heading when it has one (``heading_from`` "marker" or "auto"), else the direction
-of the smoothed velocity when faster than ``motion_speed`` ("motion" or "auto"), else the last heading.
+of the smoothed velocity when faster than ``motion_speed`` ("motion", or "auto" for a track whose heading
+is not known yet: neither its start pose nor its marker gave one; a robot may back up or spin, so a
+heading marker missed in a frame keeps the last known heading), else the last heading.
 """
 from __future__ import annotations
 
@@ -107,16 +110,17 @@ class PositionTracker:
         if poses.ndim != 2 or poses.shape[1] != 3 or poses.shape[0] < 1:
             raise ValueError(f"initial_poses must be an (n, 3) array, got shape {poses.shape}")
         unknown = ~np.isfinite(poses[:, :2]).all(axis=1)  # a robot not seen at the start: its track starts LOST
-        if unknown.all() or not np.isfinite(poses[~unknown, 2]).all():
-            raise ValueError("initial_poses must have at least one finite row, and a finite heading in each")
+        if unknown.all():
+            raise ValueError("initial_poses must have at least one row with a finite x and y")
         self.config = config or TrackerConfig()
         self.n = poses.shape[0]
         self.position = np.where(unknown[:, None], 0.0, poses[:, :2])  # last measured (m)
         self.velocity = np.zeros((self.n, 2))  # smoothed (m/s)
-        self.heading = np.where(unknown, 0.0, poses[:, 2])
+        self.heading = np.where(np.isfinite(poses[:, 2]), poses[:, 2], 0.0)
         self.seen = np.full(self.n, float(t0))  # time of the last detection (s)
         self.hits = np.full(self.n, self.config.min_hits)
         self.lost = unknown.copy()
+        self.marked = np.isfinite(poses[:, 2])  # the heading is known (the start pose's, or a marker's since)
         self.t = float(t0)
         self.extra_total = 0
 
@@ -229,5 +233,7 @@ class PositionTracker:
         speed = float(np.hypot(*self.velocity[j]))
         if cfg.heading_from != "motion" and math.isfinite(detection[2]):
             self.heading[j] = detection[2]
-        elif cfg.heading_from != "marker" and speed > cfg.motion_speed:
+            self.marked[j] = True
+        elif cfg.heading_from == "motion" or (cfg.heading_from == "auto" and not self.marked[j]) \
+                and speed > cfg.motion_speed:
             self.heading[j] = math.atan2(self.velocity[j, 1], self.velocity[j, 0])
