@@ -47,6 +47,16 @@ INTAKE = QoSProfile(depth=BACKLOG, history=HistoryPolicy.KEEP_LAST, reliability=
                     durability=DurabilityPolicy.VOLATILE)
 
 
+def limit_opencv_threads(node: Node) -> None:
+    """Set OpenCV's worker threads to the node's ``opencv_threads`` (0: OpenCV's default, one per core).
+
+    OpenCV's idle workers spin (sched_yield) between calls: 20-25 % of a core at 30 fps for no gain.
+    """
+    threads = int(node.get_parameter("opencv_threads").value)
+    if threads:
+        cv2.setNumThreads(threads)
+
+
 class CameraTopics:
     """The driver's image and camera_info subscriptions of a tracker node (see the module doc)."""
 
@@ -64,9 +74,7 @@ class CameraTopics:
         self._waiting: deque[Any] = deque()  # messages not yet decoded, oldest first
         self._decoded: deque[tuple[np.ndarray, int] | str] = deque()  # refusals and at most one frame, oldest first
         retain_frame_buffers()  # frame-sized buffers stay in the process: no page faults per frame
-        threads = int(node.get_parameter("opencv_threads").value)
-        if threads:
-            cv2.setNumThreads(threads)  # OpenCV's idle workers spin (sched_yield) between calls
+        limit_opencv_threads(node)
         self._guard = node.create_guard_condition(self._hand_on)
         kind, topic = TRANSPORTS[self.transport]
         qos = FRAMES_RELIABLE if reliable else INTAKE

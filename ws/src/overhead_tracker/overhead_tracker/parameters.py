@@ -64,7 +64,7 @@ def declare_parameters(node: ParameterSink) -> None:
         "camera frames as image_transport names them: raw (/camera/image_raw, sensor_msgs/Image) or compressed "
         "(/camera/image_raw/compressed, sensor_msgs/CompressedImage JPEG or PNG)", read_only=True))
     node.declare_parameter("opencv_threads", 1, int_range(
-        "OpenCV worker threads of the process when frames come from the camera topics (0 = OpenCV's default, one "
+        "OpenCV worker threads of the tracker process (0 = OpenCV's default, one "
         "per core): between calls idle workers spin, 20-25 % of a core at 30 fps for no gain in latency", 0, 64,
         read_only=True))
     declare_detector_parameters(node)

@@ -70,7 +70,7 @@ from flocking_ros.spin import run_node
 
 from .annotate import annotate
 from .diagnostics import TrackerStats
-from .intake import CameraTopics
+from .intake import CameraTopics, limit_opencv_threads
 from .parameters import declare_parameters, position_config, tracker_config
 from .pipeline import FrameResult, TrackingPipeline, sensing_poses
 from .release import SensingRelease
@@ -133,6 +133,7 @@ class TrackerNode(Node):
         source = str(self.get_parameter("source").value)
         self.video: VideoSource | None = None
         if source:
+            limit_opencv_threads(self)
             self.video = VideoSource(self, source, float(self.get_parameter("rate").value), self.track, self._refuse,
                                      self._on_video_end, str(self.get_parameter("at_end").value))
         else:
