@@ -234,6 +234,6 @@ class PositionTracker:
         if cfg.heading_from != "motion" and math.isfinite(detection[2]):
             self.heading[j] = detection[2]
             self.marked[j] = True
-        elif cfg.heading_from == "motion" or (cfg.heading_from == "auto" and not self.marked[j]) \
+        elif (cfg.heading_from == "motion" or (cfg.heading_from == "auto" and not self.marked[j])) \
                 and speed > cfg.motion_speed:
             self.heading[j] = math.atan2(self.velocity[j, 1], self.velocity[j, 0])
