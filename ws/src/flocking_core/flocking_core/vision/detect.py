@@ -76,7 +76,9 @@ def make_detector(marker_mode: str, calibration: Calibration, marker_height: flo
             return to_world(detect_position(image, config, plane), calibration, marker_height)[0], None
         return detect_discs
     if marker_mode == "aruco":
+        tags = MarkerPlane(calibration, marker_height, geometry)
+
         def detect_tags(image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-            return to_world(detect_aruco(image, dictionary), calibration, marker_height)
+            return to_world(detect_aruco(image, dictionary, tags), calibration, marker_height)
         return detect_tags
     raise ValueError(f"marker_mode must be 'position' or 'aruco', got '{marker_mode}'")
