@@ -43,7 +43,7 @@ class TrackerStatus:
 
     def describe(self) -> str:
         """Return the few lines ``flock tracker status`` prints."""
-        keys = ("fps", "latency_p50_ms", "latency_p99_ms", "frames", "refused_frames", "detections",
+        keys = ("fps", "latency_p50_ms", "latency_p99_ms", "frames", "refused_frames", "skipped_frames", "detections",
                 "extra_detections", "lost_tracks", "coasting_tracks")
         lines = [f"{NODE_NAME}: {self.level}: {self.message}",
                  "  " + ", ".join(f"{k} {self.values[k]}" for k in keys if k in self.values)]

@@ -132,6 +132,7 @@ class TrackerNode(Node):
             self.create_subscription(PoseArray, init_topic, self._on_init_poses, RELIABLE, event_callbacks=QUIET_SUB)
         source = str(self.get_parameter("source").value)
         self.video: VideoSource | None = None
+        self.camera_topics: CameraTopics | None = None
         if source:
             limit_opencv_threads(self)
             self.video = VideoSource(self, source, float(self.get_parameter("rate").value), self.track, self._refuse,
@@ -242,13 +243,16 @@ class TrackerNode(Node):
 
     def _publish_diagnostics(self) -> None:
         level, message, values = self.stats.status(time.monotonic())
+        # frames the source gave that the tracker never took: replaced by a newer one while it was behind
+        camera = self.camera_topics
+        values["skipped_frames"] = str(self.video.skipped if self.video is not None else
+                                       camera.superseded if camera is not None else 0)
         status = DiagnosticStatus(level=bytes([level]), name="overhead_tracker", message=message,
                                   hardware_id=self.calibration.name if self.calibration else "")
         status.values = [KeyValue(key=key, value=val) for key, val in values.items()]
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(array)
-
 
     def destroy_node(self) -> None:
         """Stop the video reader (if any) and destroy the node."""
