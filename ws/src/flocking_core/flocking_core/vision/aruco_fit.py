@@ -11,14 +11,18 @@ image px (u, v), the tag's top-left, top-right, bottom-right, bottom-left (its "
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import cv2
 import numpy as np
+
+from flocking_core.vision.detect_common import MarkerPlane
 
 QUIET_CELLS = 0.75  # white quiet zone fitted around the black border (cells; MarkerGeometry prints 1 cell)
 DECODE_PX = 2  # decoding patch: px per cell (sampled at twice that and averaged)
 DECODE_SPAN = 0.5  # the decoding patch reaches this far into the quiet zone (cells)
 BLURS_CELLS = (0.2, 0.45)  # the blurs (Gaussian sigma, cells) the codes are drawn with for decoding
-FIT_PX = 8  # fitted template: px per cell
+FIT_PX = 6  # fitted template: px per cell
 FIT_BLUR_CELLS = 0.3  # the fitted template's blur (cells)
 FIT_ITERATIONS, FIT_EPS = 20, 1e-2  # ECC: at most this many iterations, stop when the update is below eps
 
@@ -103,27 +107,98 @@ class TagBank:
         lead = scores[rows, best] - scores[rows, second]
         return best // 4, best % 4, np.column_stack([scores[rows, best], lead])
 
-    def fit(self, gray: np.ndarray, quad: np.ndarray, marker: int) -> tuple[np.ndarray, float] | None:
-        """Fit code ``marker`` (-1: any) to ``gray`` from the corners ``quad`` (its own order): (corners, correlation)."""
-        template = self.template(marker)
-        lo = np.maximum(np.floor(quad.min(axis=0) - 4.0), 0).astype(int)
-        hi = np.minimum(np.ceil(quad.max(axis=0) + 4.0), [gray.shape[1] - 1, gray.shape[0] - 1]).astype(int)
-        if np.any(hi - lo < 8):
+    def fit(self, gray: np.ndarray, quad: np.ndarray, marker: int,
+            plane: MarkerPlane | None = None) -> tuple[np.ndarray, float] | None:
+        """Fit code ``marker`` (-1: any) to ``gray`` from the corners ``quad`` (its own order).
+
+        Return the fitted corners (4, 2) px and the fit's correlation, or None. With a ``plane`` the
+        fit is made on it (the image resampled there: no lens distortion, no perspective).
+        """
+        sampled = _on_plane(gray, quad, plane) if plane is not None else _in_image(gray, quad)
+        if sampled is None:
             return None
-        crop = gray[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1].astype(np.float32)
-        shift = np.array([[1.0, 0.0, -lo[0]], [0.0, 1.0, -lo[1]], [0.0, 0.0, 1.0]])
-        quiet = 1.0 - round((1.0 - QUIET_CELLS) * FIT_PX) / FIT_PX
-        warp = (shift @ tag_homography(quad, FIT_PX, quiet)).astype(np.float32)
+        patch, warp, to_image = sampled
         criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, FIT_ITERATIONS, FIT_EPS)
+        motion = PLANE_MOTION if plane is not None else cv2.MOTION_HOMOGRAPHY
+        start = warp[:2] if motion != cv2.MOTION_HOMOGRAPHY else warp
         try:
-            rho, warp = cv2.findTransformECC(template, crop, warp, cv2.MOTION_HOMOGRAPHY, criteria, None, 1)
+            rho, warp = cv2.findTransformECC(self.template(marker), patch, start.astype(np.float32),
+                                             motion, criteria, None, 1)
         except cv2.error:  # did not converge, or a flat patch
             return None
-        a, b = quiet * FIT_PX - 0.5, (quiet + 6.0) * FIT_PX - 0.5
+        if warp.shape[0] == 2:
+            warp = np.vstack([warp, [0.0, 0.0, 1.0]])
+        a, b = FIT_QUIET * FIT_PX - 0.5, (FIT_QUIET + 6.0) * FIT_PX - 0.5
         corners = np.array([[a, a, 1.0], [b, a, 1.0], [b, b, 1.0], [a, b, 1.0]]) @ warp.astype(np.float64).T
         if np.any(np.abs(corners[:, 2]) < 1e-9):
             return None
-        return corners[:, :2] / corners[:, 2:] + lo, float(rho)
+        return to_image(corners[:, :2] / corners[:, 2:]), float(rho)
+
+
+FIT_QUIET = 1.0 - round((1.0 - QUIET_CELLS) * FIT_PX) / FIT_PX  # QUIET_CELLS rounded to whole template px
+PLANE_MOTION = cv2.MOTION_AFFINE  # on the plane the tag is a square again: an affine fit (not 8 dof)
+PLANE_PAD_CELLS = 1.5  # the resampled patch reaches this far beyond the tag's border (cells)
+Sampled = "tuple[np.ndarray, np.ndarray, Callable[[np.ndarray], np.ndarray]]"
+
+
+def _square_on_plane(xy: np.ndarray) -> np.ndarray:
+    """Return the map (3, 3) from tag cells to the plane of the square nearest the corners ``xy`` (4, 2) m."""
+    right = (xy[1] - xy[0]) + (xy[2] - xy[3])
+    down = (xy[3] - xy[0]) + (xy[2] - xy[1])
+    right /= max(float(np.linalg.norm(right)), 1e-12)
+    down -= float(down @ right) * right
+    down /= max(float(np.linalg.norm(down)), 1e-12)
+    cell = float(np.mean(np.hypot(*(np.roll(xy, -1, axis=0) - xy).T))) / 6.0
+    centre = xy.mean(axis=0)
+    return np.array([[right[0] * cell, down[0] * cell, centre[0] - 3.0 * cell * (right[0] + down[0])],
+                     [right[1] * cell, down[1] * cell, centre[1] - 3.0 * cell * (right[1] + down[1])],
+                     [0.0, 0.0, 1.0]])
+
+
+def _knots(side: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return knots every ``FIT_PX`` px over 0..side-1 and the (side, knots) linear interpolation weights."""
+    knots = np.arange(0.0, side - 1 + FIT_PX, FIT_PX)
+    x = np.arange(side, dtype=np.float64)
+    k = np.minimum((x // FIT_PX).astype(int), len(knots) - 2)
+    t = (x - knots[k]) / FIT_PX
+    weights = np.zeros((side, len(knots)))
+    weights[np.arange(side), k] = 1.0 - t
+    weights[np.arange(side), k + 1] = t
+    return knots, weights
+
+
+def _in_image(gray: np.ndarray, quad: np.ndarray) -> Sampled | None:
+    """Return the image crop around ``quad``, the template-to-crop homography and crop px -> image px."""
+    lo = np.maximum(np.floor(quad.min(axis=0) - 4.0), 0).astype(int)
+    hi = np.minimum(np.ceil(quad.max(axis=0) + 4.0), [gray.shape[1] - 1, gray.shape[0] - 1]).astype(int)
+    if np.any(hi - lo < 8):
+        return None
+    crop = gray[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1].astype(np.float32)
+    shift = np.array([[1.0, 0.0, -lo[0]], [0.0, 1.0, -lo[1]], [0.0, 0.0, 1.0]])
+    return crop, shift @ tag_homography(quad, FIT_PX, FIT_QUIET), lambda uv: uv + lo
+
+
+def _on_plane(gray: np.ndarray, quad: np.ndarray, plane: MarkerPlane) -> Sampled | None:
+    """Return the image resampled on ``plane`` in ``quad``'s tag cells, the template-to-patch warp and patch px -> image px."""
+    to_plane = _square_on_plane(plane.to_world(quad))
+    side = int(round((6.0 + 2.0 * PLANE_PAD_CELLS) * FIT_PX))
+
+    def to_image(px: np.ndarray) -> np.ndarray:
+        cell = (np.asarray(px, np.float64) + 0.5) / FIT_PX - PLANE_PAD_CELLS
+        xy = np.column_stack([cell, np.ones(len(cell))]) @ to_plane.T
+        return plane.to_pixels(xy[:, :2] / xy[:, 2:])
+
+    knots, weights = _knots(side)
+    grid = np.stack(np.meshgrid(knots, knots), axis=-1).reshape(-1, 2)
+    coarse = to_image(grid).reshape(len(knots), len(knots), 2)
+    if not np.all(np.isfinite(coarse)):
+        return None
+    u = (weights @ coarse[:, :, 0] @ weights.T).astype(np.float32)  # the lens is smooth: mapped at knots,
+    v = (weights @ coarse[:, :, 1] @ weights.T).astype(np.float32)  # interpolated between them
+    patch = cv2.remap(gray, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    offset = (PLANE_PAD_CELLS - FIT_QUIET) * FIT_PX
+    warp = np.array([[1.0, 0.0, offset], [0.0, 1.0, offset], [0.0, 0.0, 1.0]])
+    return patch.astype(np.float32), warp, to_image
 
 
 def _normalised(patch: np.ndarray) -> np.ndarray:
