@@ -1,17 +1,16 @@
 """ArUco tags read and located from all their pixels: soft decoding of candidate quads and a whole-tag fit.
 
 OpenCV's ArUco stage reads a tag's cells by thresholding them, which fails on small (22 px), dim or
-blurred tags, and locates it from its outline's four corners. Here a candidate quad (OpenCV's accepted
-and rejected candidates) is read by correlating the image patch it spans with every code of the
-dictionary in its four rotations, drawn blurred (``BLURS_CELLS``): the best must be clearly better than
-the second best. The tag is then located by fitting the code's whole picture (black border, cells and
-``QUIET_CELLS`` of the white quiet zone around it) to the image with a homography (OpenCV's ECC:
-correlation, so it ignores the light's level and the contrast). Corners: the tag's outer corners in
-image px (u, v), the tag's top-left, top-right, bottom-right, bottom-left (its "up" edge first).
+blurred tags, and locates it from its outline's four corners. Here a candidate quad is read by
+correlating the image patch it spans with every code of the dictionary in its four rotations, drawn
+blurred (``BLURS_CELLS``; ``TagBank.decode``). The tag is then located by fitting the code's whole
+picture (black border, cells and ``QUIET_CELLS`` of the white quiet zone around it) to the image with
+OpenCV's ECC (correlation: blind to the light's level and the contrast; ``TagBank.fit``): on the
+calibrated marker plane when there is one (the image resampled through the lens onto the square the
+quad stands for, then an affine fit), otherwise in the image (a homography). Corners: the tag's outer
+corners in image px (u, v): its top-left, top-right, bottom-right, bottom-left (its "up" edge first).
 """
 from __future__ import annotations
-
-from typing import Callable
 
 import cv2
 import numpy as np
@@ -25,6 +24,9 @@ BLURS_CELLS = (0.2, 0.45)  # the blurs (Gaussian sigma, cells) the codes are dra
 FIT_PX = 6  # fitted template: px per cell
 FIT_BLUR_CELLS = 0.3  # the fitted template's blur (cells)
 FIT_ITERATIONS, FIT_EPS = 20, 1e-2  # ECC: at most this many iterations, stop when the update is below eps
+FIT_QUIET = 1.0 - round((1.0 - QUIET_CELLS) * FIT_PX) / FIT_PX  # QUIET_CELLS rounded to whole template px
+PLANE_MOTION = cv2.MOTION_AFFINE  # on the plane the tag is a square again: an affine fit (6 dof, not 8)
+PLANE_PAD_CELLS = 1.5  # the resampled patch reaches this far beyond the tag's border (cells)
 
 
 def code_image(cells: np.ndarray, px: int, quiet: float) -> np.ndarray:
@@ -109,36 +111,66 @@ class TagBank:
 
     def fit(self, gray: np.ndarray, quad: np.ndarray, marker: int,
             plane: MarkerPlane | None = None) -> tuple[np.ndarray, float] | None:
-        """Fit code ``marker`` (-1: any) to ``gray`` from the corners ``quad`` (its own order).
+        """Fit code ``marker`` (-1: any) to ``gray`` from the corners ``quad`` (its own order); see ``fit_all``."""
+        return self.fit_all(gray, [quad], [marker], plane)[0]
 
-        Return the fitted corners (4, 2) px and the fit's correlation, or None. With a ``plane`` the
-        fit is made on it (the image resampled there: no lens distortion, no perspective).
+    def fit_all(self, gray: np.ndarray, quads: list[np.ndarray], markers: list[int],
+                plane: MarkerPlane | None = None) -> list[tuple[np.ndarray, float] | None]:
+        """Fit codes ``markers`` (-1: any) to ``gray`` from the corners ``quads`` (each in its tag's order).
+
+        Return, for each, the fitted corners (4, 2) px and the fit's correlation, or None. With a
+        ``plane`` the fit is made on it (the image resampled onto the square a quad stands for: no lens
+        distortion, no perspective: an affine fit); without, in the image (a homography).
         """
-        sampled = _on_plane(gray, quad, plane) if plane is not None else _in_image(gray, quad)
-        if sampled is None:
-            return None
-        patch, warp, to_image = sampled
+        if plane is None:
+            fits = [self._ecc(sampled, marker, cv2.MOTION_HOMOGRAPHY) if sampled is not None else None
+                    for sampled, marker in zip((_in_image(gray, q) for q in quads), markers)]
+            return [None if fit is None else (fit[0] + lo, fit[1]) for fit, lo in
+                    zip(fits, (np.maximum(np.floor(q.min(axis=0) - 4.0), 0) for q in quads))]
+        if not quads:
+            return []
+        squares = [_square_on_plane(xy) for xy in plane.to_world(np.reshape(quads, (-1, 2))).reshape(-1, 4, 2)]
+        knots = np.column_stack([_GRID, np.ones(len(_GRID))])
+        xy = np.concatenate([knots @ square.T for square in squares])
+        uv = plane.to_pixels(xy[:, :2] / xy[:, 2:]).reshape(len(quads), len(_KNOTS), len(_KNOTS), 2)
+        ends: list[np.ndarray | None] = []
+        rhos: list[float] = []
+        for square, coarse, marker in zip(squares, uv, markers):
+            fit = None
+            if np.all(np.isfinite(coarse)):
+                u = (_WEIGHTS @ coarse[:, :, 0] @ _WEIGHTS.T).astype(np.float32)  # the lens is smooth: mapped
+                v = (_WEIGHTS @ coarse[:, :, 1] @ _WEIGHTS.T).astype(np.float32)  # at knots, interpolated
+                patch = cv2.remap(gray, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+                fit = self._ecc((patch.astype(np.float32), _PLANE_START), marker, PLANE_MOTION)
+            if fit is None:
+                ends.append(None)
+                continue
+            cell = (fit[0] + 0.5) / FIT_PX - PLANE_PAD_CELLS
+            plane_xy = np.column_stack([cell, np.ones(4)]) @ square.T
+            ends.append(plane_xy[:, :2] / plane_xy[:, 2:])
+            rhos.append(fit[1])
+        kept = [e for e in ends if e is not None]
+        corners = iter(plane.to_pixels(np.concatenate(kept)).reshape(-1, 4, 2) if kept else [])
+        scores = iter(rhos)
+        return [None if e is None else (next(corners), next(scores)) for e in ends]
+
+    def _ecc(self, sampled: tuple[np.ndarray, np.ndarray], marker: int,
+             motion: int) -> tuple[np.ndarray, float] | None:
+        """Fit code ``marker``'s template into ``sampled`` (patch, template-to-patch warp): (patch px corners, rho)."""
+        patch, warp = sampled
+        start = warp if motion == cv2.MOTION_HOMOGRAPHY else warp[:2]
         criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, FIT_ITERATIONS, FIT_EPS)
-        motion = PLANE_MOTION if plane is not None else cv2.MOTION_HOMOGRAPHY
-        start = warp[:2] if motion != cv2.MOTION_HOMOGRAPHY else warp
         try:
-            rho, warp = cv2.findTransformECC(self.template(marker), patch, start.astype(np.float32),
-                                             motion, criteria, None, 1)
+            rho, warp = cv2.findTransformECC(  # type: ignore[call-overload]  # (the stubs lack mask None + filter)
+                self.template(marker), patch, start.astype(np.float32), motion, criteria, None, 1)
         except cv2.error:  # did not converge, or a flat patch
             return None
         if warp.shape[0] == 2:
             warp = np.vstack([warp, [0.0, 0.0, 1.0]])
-        a, b = FIT_QUIET * FIT_PX - 0.5, (FIT_QUIET + 6.0) * FIT_PX - 0.5
-        corners = np.array([[a, a, 1.0], [b, a, 1.0], [b, b, 1.0], [a, b, 1.0]]) @ warp.astype(np.float64).T
+        corners = _TEMPLATE_CORNERS @ warp.astype(np.float64).T
         if np.any(np.abs(corners[:, 2]) < 1e-9):
             return None
-        return to_image(corners[:, :2] / corners[:, 2:]), float(rho)
-
-
-FIT_QUIET = 1.0 - round((1.0 - QUIET_CELLS) * FIT_PX) / FIT_PX  # QUIET_CELLS rounded to whole template px
-PLANE_MOTION = cv2.MOTION_AFFINE  # on the plane the tag is a square again: an affine fit (not 8 dof)
-PLANE_PAD_CELLS = 1.5  # the resampled patch reaches this far beyond the tag's border (cells)
-Sampled = "tuple[np.ndarray, np.ndarray, Callable[[np.ndarray], np.ndarray]]"
+        return corners[:, :2] / corners[:, 2:], float(rho)
 
 
 def _square_on_plane(xy: np.ndarray) -> np.ndarray:
@@ -167,38 +199,24 @@ def _knots(side: int) -> tuple[np.ndarray, np.ndarray]:
     return knots, weights
 
 
-def _in_image(gray: np.ndarray, quad: np.ndarray) -> Sampled | None:
-    """Return the image crop around ``quad``, the template-to-crop homography and crop px -> image px."""
+def _in_image(gray: np.ndarray, quad: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Return the image crop around ``quad`` (from its corner's px floor - 4, clipped) and the template-to-crop warp."""
     lo = np.maximum(np.floor(quad.min(axis=0) - 4.0), 0).astype(int)
     hi = np.minimum(np.ceil(quad.max(axis=0) + 4.0), [gray.shape[1] - 1, gray.shape[0] - 1]).astype(int)
     if np.any(hi - lo < 8):
         return None
     crop = gray[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1].astype(np.float32)
     shift = np.array([[1.0, 0.0, -lo[0]], [0.0, 1.0, -lo[1]], [0.0, 0.0, 1.0]])
-    return crop, shift @ tag_homography(quad, FIT_PX, FIT_QUIET), lambda uv: uv + lo
+    return crop, shift @ tag_homography(quad, FIT_PX, FIT_QUIET)
 
 
-def _on_plane(gray: np.ndarray, quad: np.ndarray, plane: MarkerPlane) -> Sampled | None:
-    """Return the image resampled on ``plane`` in ``quad``'s tag cells, the template-to-patch warp and patch px -> image px."""
-    to_plane = _square_on_plane(plane.to_world(quad))
-    side = int(round((6.0 + 2.0 * PLANE_PAD_CELLS) * FIT_PX))
-
-    def to_image(px: np.ndarray) -> np.ndarray:
-        cell = (np.asarray(px, np.float64) + 0.5) / FIT_PX - PLANE_PAD_CELLS
-        xy = np.column_stack([cell, np.ones(len(cell))]) @ to_plane.T
-        return plane.to_pixels(xy[:, :2] / xy[:, 2:])
-
-    knots, weights = _knots(side)
-    grid = np.stack(np.meshgrid(knots, knots), axis=-1).reshape(-1, 2)
-    coarse = to_image(grid).reshape(len(knots), len(knots), 2)
-    if not np.all(np.isfinite(coarse)):
-        return None
-    u = (weights @ coarse[:, :, 0] @ weights.T).astype(np.float32)  # the lens is smooth: mapped at knots,
-    v = (weights @ coarse[:, :, 1] @ weights.T).astype(np.float32)  # interpolated between them
-    patch = cv2.remap(gray, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    offset = (PLANE_PAD_CELLS - FIT_QUIET) * FIT_PX
-    warp = np.array([[1.0, 0.0, offset], [0.0, 1.0, offset], [0.0, 0.0, 1.0]])
-    return patch.astype(np.float32), warp, to_image
+_SIDE = int(round((6.0 + 2.0 * PLANE_PAD_CELLS) * FIT_PX))  # the resampled patch (px a side)
+_KNOTS, _WEIGHTS = _knots(_SIDE)
+_GRID = (np.stack(np.meshgrid(_KNOTS, _KNOTS), axis=-1).reshape(-1, 2) + 0.5) / FIT_PX - PLANE_PAD_CELLS  # cells
+_PLANE_START = np.array([[1.0, 0.0, (PLANE_PAD_CELLS - FIT_QUIET) * FIT_PX],
+                         [0.0, 1.0, (PLANE_PAD_CELLS - FIT_QUIET) * FIT_PX], [0.0, 0.0, 1.0]])
+_A, _B = FIT_QUIET * FIT_PX - 0.5, (FIT_QUIET + 6.0) * FIT_PX - 0.5  # the tag's outer edges in template px
+_TEMPLATE_CORNERS = np.array([[_A, _A, 1.0], [_B, _A, 1.0], [_B, _B, 1.0], [_A, _B, 1.0]])
 
 
 def _normalised(patch: np.ndarray) -> np.ndarray:

@@ -1,16 +1,19 @@
 """ArUco tags in overhead images: robot k carries id k, its "up" edge towards the robot's front (vision/markers.py).
 
-1. Candidates: OpenCV's ArucoDetector (``aruco_parameters``) on the grey frame, gain-stretched when the
-   frame is dim (its brightest pixels below ``DIM_LEVEL``), both the tags it reads and the quads it
-   rejects (a small, dim or blurred tag's cells often fail its thresholded reading).
-2. A rejected quad, as the tag's outline or its quiet zone's, is read by correlation with every code
-   (``aruco_fit.TagBank.decode``): kept when the best code correlates at least ``MIN_CODE_SCORE`` and
-   leads the second best by ``MIN_CODE_LEAD``.
-3. Every tag is then fitted whole (``TagBank.fit``: cells, border and quiet zone, ECC homography):
-   a fit correlating below ``MIN_FIT_SCORE`` drops a decoded quad (an OpenCV-read tag keeps its own
-   corners). One detection per id (the best fit); a quad overlapping a better one is dropped.
+1. Candidates (``vision.aruco_candidates``): the quads OpenCV's ArucoDetector reads as tags and those
+   it rejects (a small, dim or blurred tag's cells often fail its thresholded reading); in a dim frame
+   only its bright regions, stretched.
+2. A rejected quad, taken as the tag's outline or (blurred) its quiet zone's (``hypotheses``), is read
+   by correlation with every code (``aruco_fit.TagBank.decode``); a weak read is read again after
+   fitting any tag's border to it. Kept when the best code correlates ``MIN_CODE_SCORE`` and leads the
+   second best by ``MIN_CODE_LEAD``.
+3. Every tag is then fitted whole (``TagBank.fit``: cells, border and quiet zone; on the marker plane
+   when there is one). A decoded quad's fit must correlate ``MIN_FIT_SCORE`` and read again as the same
+   code, clearly (``MIN_FIT_LEAD``); an OpenCV-read tag keeps its own corners if its fit fails. With a
+   plane every tag must be tag-sized on it (``SIZE_RANGE``). One detection per id (the best fit); a
+   quad whose centre lies inside a better one is dropped.
 
-Centre: the crossing of the tag's diagonals (the projection of its centre under perspective); heading:
+Centre: the crossing of the tag's diagonals on the marker plane (in the image without one); heading:
 the direction of its up edge. Images and headings as in ``vision.detect_common``.
 """
 from __future__ import annotations
@@ -20,19 +23,12 @@ import math
 import cv2
 import numpy as np
 
+from flocking_core.vision.aruco_candidates import ARUCO_MIN_PERIMETER, ARUCO_WINDOWS_PX, Candidates
 from flocking_core.vision.aruco_fit import TagBank, clockwise
 from flocking_core.vision.detect_common import Detection, MarkerPlane, to_gray
 
-# Small tags: a 0.16 m tag 4.5 m below a 1080p camera is about 22 px wide (OpenCV's default minimum
-# perimeter, 3 % of the image's larger side, loses some); two threshold windows (3, 13 px) instead of
-# three (3, 13, 23) find them all in half the time. OpenCV's corner refinement is not used: the fit is
-# the refinement.
-ARUCO_MIN_PERIMETER = 0.01
-ARUCO_WINDOWS_PX = (7, 7)
-DIM_LEVEL = 128.0  # a frame whose brightest 4x4 px are below this grey is dim: stretched first,
-STRETCH_LEVEL = 255.0  # its brightest 4x4 px to this grey,
-DIM_BLUR_PX = 1.0  # smoothed (Gaussian sigma, px: the stretch amplifies the noise too)
-DIM_THRESHOLD = 4.0  # and thresholded with this constant (OpenCV's adaptiveThreshConstant, 7)
+__all__ = ["ARUCO_MIN_PERIMETER", "ARUCO_WINDOWS_PX", "aruco_corners", "detect_aruco", "tag_sized"]
+
 MIN_CODE_SCORE = 0.55  # a rejected quad's best code: least correlation with the patch
 MIN_CODE_LEAD = 0.01  # ... and least lead over the second best code or rotation
 CLEAR_CODE = (0.8, 0.05)  # a read below this score or lead is read again after fitting any tag's border
@@ -54,42 +50,15 @@ def _dictionary(name: str) -> cv2.aruco.Dictionary:
     return cv2.aruco.getPredefinedDictionary(code)
 
 
-def aruco_parameters(dim: bool = False) -> cv2.aruco.DetectorParameters:
-    """Return OpenCV's candidate-stage parameters for small tags (no corner refinement: the fit refines).
-
-    ``dim``: for a stretched dim frame (``stretched``), a lower threshold constant (``DIM_THRESHOLD``).
-    """
-    parameters = cv2.aruco.DetectorParameters()
-    parameters.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_NONE
-    parameters.minMarkerPerimeterRate = ARUCO_MIN_PERIMETER
-    parameters.adaptiveThreshWinSizeMin, parameters.adaptiveThreshWinSizeMax = ARUCO_WINDOWS_PX
-    parameters.adaptiveThreshWinSizeStep = max(ARUCO_WINDOWS_PX[1] - ARUCO_WINDOWS_PX[0], 1)
-    if dim:
-        parameters.adaptiveThreshConstant = DIM_THRESHOLD
-    return parameters
+_DETECTORS: dict[str, tuple[Candidates, TagBank]] = {}
 
 
-_DETECTORS: dict[str, tuple[cv2.aruco.ArucoDetector, cv2.aruco.ArucoDetector, TagBank]] = {}
-
-
-def _detector(dictionary: str) -> tuple[cv2.aruco.ArucoDetector, cv2.aruco.ArucoDetector, TagBank]:
-    """Return the (cached) OpenCV detectors (bright, dim frames) and the code bank of ``dictionary``."""
+def _detector(dictionary: str) -> tuple[Candidates, TagBank]:
+    """Return the (cached) OpenCV stage and code bank of ``dictionary``."""
     if dictionary not in _DETECTORS:
         tags = _dictionary(dictionary)
-        _DETECTORS[dictionary] = (cv2.aruco.ArucoDetector(tags, aruco_parameters()),
-                                  cv2.aruco.ArucoDetector(tags, aruco_parameters(dim=True)), TagBank(tags))
+        _DETECTORS[dictionary] = Candidates(tags), TagBank(tags)
     return _DETECTORS[dictionary]
-
-
-def stretched(gray: np.ndarray) -> np.ndarray | None:
-    """Return ``gray`` scaled so its brightest reaches ``STRETCH_LEVEL`` and smoothed, if it is dim; else None.
-
-    Brightest: the brightest 4x4 px mean (a tag's white quiet zone, not a hot pixel).
-    """
-    top = float(cv2.resize(gray, None, fx=0.25, fy=0.25, interpolation=cv2.INTER_AREA).max())
-    if top >= DIM_LEVEL or top <= 0.0:
-        return None
-    return cv2.GaussianBlur(cv2.convertScaleAbs(gray, alpha=STRETCH_LEVEL / top), (0, 0), DIM_BLUR_PX)
 
 
 def plane_areas(quads: np.ndarray, plane: MarkerPlane) -> np.ndarray:
@@ -107,72 +76,83 @@ def tag_sized(quads: np.ndarray, plane: MarkerPlane | None) -> np.ndarray:
     return np.asarray((ratio >= SIZE_RANGE[0]) & (ratio <= SIZE_RANGE[1]))
 
 
-def hypotheses(quad: np.ndarray, plane: MarkerPlane | None) -> list[np.ndarray]:
-    """Return the tag outlines a rejected quad (4, 2) px may stand for (clockwise).
+def hypotheses(rejected: list[np.ndarray], plane: MarkerPlane | None) -> tuple[list[np.ndarray], list[int]]:
+    """Return the tag outlines (4, 2) px, clockwise, rejected quads may stand for, and whose each is.
 
-    OpenCV's quad of a blurred tag is often its quiet zone's outline or wider: without a plane it is
-    shrunk by each of ``QUAD_SCALES``; with one, to the tag's area on the plane (if that is a shrink
-    by ``TAG_SCALES``).
+    OpenCV's quad of a blurred tag is often its quiet zone's outline or wider: without a plane each is
+    shrunk by each of ``QUAD_SCALES``; with one, to the tag's area on the plane (if that is a shrink or
+    growth within ``TAG_SCALES``). Outlines with a side under ``MIN_SIDE_PX`` are left out.
     """
-    quad = clockwise(np.asarray(quad, np.float64).reshape(4, 2))
-    centre = quad.mean(axis=0)
+    quads = [clockwise(np.asarray(q, np.float64).reshape(4, 2)) for q in rejected]
     if plane is None:
-        scales = list(QUAD_SCALES)
+        scales = [list(QUAD_SCALES)] * len(quads)
     else:
-        scale = plane.geometry.aruco_side / math.sqrt(max(float(plane_areas(quad[None], plane)[0]), 1e-12))
-        scales = [scale] if TAG_SCALES[0] <= scale <= TAG_SCALES[1] else []
-    return [centre + scale * (quad - centre) for scale in scales]
+        areas = plane_areas(np.array(quads), plane) if quads else np.zeros(0)
+        sizes = plane.geometry.aruco_side / np.sqrt(np.maximum(areas, 1e-12))
+        scales = [[size] if TAG_SCALES[0] <= size <= TAG_SCALES[1] else [] for size in sizes]
+    outlines, owners = [], []
+    for n, (quad, factors) in enumerate(zip(quads, scales)):
+        centre = quad.mean(axis=0)
+        for scale in factors:
+            outline = centre + scale * (quad - centre)
+            if min(np.hypot(*(np.roll(outline, -1, axis=0) - outline).T)) >= MIN_SIDE_PX:
+                outlines.append(outline)
+                owners.append(n)
+    return outlines, owners
 
 
 def _decoded(bank: TagBank, gray: np.ndarray, rejected: list[np.ndarray],
              plane: MarkerPlane | None) -> list[tuple[np.ndarray, int]]:
     """Return the rejected quads that read as a code clearly: (corners in the tag's order (4, 2), id).
 
-    Of a quad's hypotheses (``hypotheses``), the best read.
+    Of a quad's ``hypotheses``, the best read; a weak one (below ``CLEAR_CODE``) is read again from any
+    tag's border fitted to it, if that reads better.
     """
-    quads, owner = [], []
-    for n, quad in enumerate(rejected):
-        for outline in hypotheses(quad, plane):
-            if min(np.hypot(*(np.roll(outline, -1, axis=0) - outline).T)) >= MIN_SIDE_PX:
-                quads.append(outline)
-                owner.append(n)
+    quads, owners = hypotheses(rejected, plane)
     codes, rotations, scores = bank.decode(gray, np.array(quads))
     best: dict[int, int] = {}
-    for i, n in enumerate(owner):
+    for i, n in enumerate(owners):
         if n not in best or scores[i, 0] > scores[best[n], 0]:
             best[n] = i
-    found = []
-    for i in best.values():
-        quad, code, rotation, score = quads[i], int(codes[i]), int(rotations[i]), scores[i]
-        if score[0] < CLEAR_CODE[0] or score[1] < CLEAR_CODE[1]:  # a weak read: fit any tag's border first
-            fit = bank.fit(gray, quad, -1, plane)
-            if fit is not None and fit[1] >= MIN_BORDER_FIT:
-                again = bank.decode(gray, fit[0][None])
-                if again[2][0, 0] > score[0]:
-                    quad, code, rotation, score = fit[0], int(again[0][0]), int(again[1][0]), again[2][0]
-        if score[0] >= MIN_CODE_SCORE and score[1] >= MIN_CODE_LEAD:
-            found.append((np.roll(quad, -rotation, axis=0), code))
-    return found
+    chosen = list(best.values())
+    weak = [i for i in chosen if scores[i, 0] < CLEAR_CODE[0] or scores[i, 1] < CLEAR_CODE[1]]
+    fits = bank.fit_all(gray, [quads[i] for i in weak], [-1] * len(weak), plane)
+    refit = [(i, fit[0]) for i, fit in zip(weak, fits) if fit is not None and fit[1] >= MIN_BORDER_FIT]
+    if refit:
+        again = bank.decode(gray, np.array([quad for _, quad in refit]))
+        for j, (i, quad) in enumerate(refit):
+            if again[2][j, 0] > scores[i, 0]:
+                quads[i], codes[i], rotations[i], scores[i] = quad, again[0][j], again[1][j], again[2][j]
+    return [(np.roll(quads[i], -int(rotations[i]), axis=0), int(codes[i])) for i in chosen
+            if scores[i, 0] >= MIN_CODE_SCORE and scores[i, 1] >= MIN_CODE_LEAD]
 
 
-def _fitted(bank: TagBank, gray: np.ndarray, quad: np.ndarray, marker: int, read: bool,
-            plane: MarkerPlane | None) -> tuple[np.ndarray, float]:
-    """Return the fitted corners of tag ``marker`` and the fit's correlation (-1 when it is refused).
+def _fitted(bank: TagBank, gray: np.ndarray, tags: list[tuple[np.ndarray, int, bool]],
+            plane: MarkerPlane | None) -> list[tuple[float, np.ndarray, int]]:
+    """Fit tags (corners in the tag's order, id, read by OpenCV); return (score, corners, id) of those kept.
 
-    A fit must stay near ``quad`` and tag-sized; a decoded quad's must also correlate ``MIN_FIT_SCORE``
-    and read again as the same code. A tag OpenCV ``read`` keeps its own corners when the fit fails
-    (correlation 0).
+    A fit must stay near its quad and be tag-sized; a decoded quad's must also correlate
+    ``MIN_FIT_SCORE`` and read again as the same code, clearly. A tag OpenCV read keeps its own
+    corners when its fit fails (score 0; else 1 + the fit's correlation); a decoded one is dropped.
     """
-    fit = bank.fit(gray, quad, marker, plane)
-    side = float(np.linalg.norm(quad[0] - quad[2])) / math.sqrt(2.0)
-    if fit is not None and fit[1] >= (0.0 if read else MIN_FIT_SCORE) and tag_sized(fit[0][None], plane)[0] and \
-            float(np.max(np.hypot(*(fit[0] - quad).T))) <= MAX_FIT_SHIFT * side:
-        if read:
-            return fit
-        code, rotation, scores = bank.decode(gray, fit[0][None])
-        if code[0] == marker and rotation[0] == 0 and scores[0, 1] >= MIN_FIT_LEAD:
-            return fit
-    return quad, 0.0 if read else -1.0
+    fits = bank.fit_all(gray, [q for q, _, _ in tags], [k for _, k, _ in tags], plane)
+    fitted = [quad if fit is None else fit[0] for (quad, _, _), fit in zip(tags, fits)]
+    good = tag_sized(np.array(fitted), plane)
+    for i, ((quad, _, read), fit) in enumerate(zip(tags, fits)):
+        side = float(np.linalg.norm(quad[0] - quad[2])) / math.sqrt(2.0)
+        good[i] &= fit is not None and fit[1] >= (0.0 if read else MIN_FIT_SCORE) and \
+            float(np.max(np.hypot(*(fitted[i] - quad).T))) <= MAX_FIT_SHIFT * side
+    decoded = [i for i, (_, _, read) in enumerate(tags) if not read and good[i]]
+    codes, rotations, scores = bank.decode(gray, np.array([fitted[i] for i in decoded]))
+    good[[i for j, i in enumerate(decoded) if codes[j] != tags[i][1] or rotations[j] != 0 or
+          scores[j, 1] < MIN_FIT_LEAD]] = False
+    kept = []
+    for i, ((quad, marker, read), fit) in enumerate(zip(tags, fits)):
+        if good[i] and fit is not None:
+            kept.append(((1.0 if read else 0.0) + fit[1], fitted[i], marker))
+        elif read:
+            kept.append((0.0, quad, marker))
+    return kept
 
 
 def aruco_corners(image: np.ndarray, dictionary: str = "DICT_4X4_50",
@@ -182,18 +162,12 @@ def aruco_corners(image: np.ndarray, dictionary: str = "DICT_4X4_50",
     With a ``plane`` (the calibrated marker plane and the tags' size) only tag-sized quads are kept.
     """
     gray = to_gray(image)
-    bright, dim, bank = _detector(dictionary)
-    dimmed = stretched(gray)
-    corners, ids, rejected = bright.detectMarkers(gray) if dimmed is None else dim.detectMarkers(dimmed)
-    read = [] if ids is None else [(np.asarray(q, np.float64).reshape(4, 2), int(k))
-                                   for q, k in zip(corners, np.asarray(ids).reshape(-1))]
-    found: list[tuple[float, np.ndarray, int]] = []
-    for quad, marker, by_opencv in [(q, k, True) for q, k in read] + \
-                                   [(q, k, False) for q, k in _decoded(bank, gray, list(rejected), plane)]:
-        fitted, score = _fitted(bank, gray, quad, marker, by_opencv, plane)
-        if score >= 0.0 and tag_sized(fitted[None], plane)[0]:
-            found.append((score + (1.0 if by_opencv else 0.0), fitted, marker))
-    return _unique(found)
+    candidates, bank = _detector(dictionary)
+    read, rejected = candidates.find(gray)
+    tags = [(q, k, True) for q, k in read] + [(q, k, False) for q, k in _decoded(bank, gray, rejected, plane)]
+    kept = _fitted(bank, gray, tags, plane)
+    sized = tag_sized(np.array([quad for _, quad, _ in kept]), plane)
+    return _unique([tag for tag, ok in zip(kept, sized) if ok])
 
 
 def _unique(found: list[tuple[float, np.ndarray, int]]) -> tuple[np.ndarray, np.ndarray]:
@@ -219,20 +193,21 @@ def crossing(quad: np.ndarray) -> np.ndarray:
     return np.asarray(p0 + s * d1)
 
 
-def centre_and_heading(quad: np.ndarray, plane: MarkerPlane | None) -> tuple[np.ndarray, float]:
-    """Return a tag's centre (u, v) px and image heading (rad) from its corners (4, 2) px (its own order).
+def centres_and_headings(quads: np.ndarray, plane: MarkerPlane | None) -> tuple[np.ndarray, np.ndarray]:
+    """Return tags' centres (m, 2) px and image headings (m,) rad from their corners (m, 4, 2) px (own order).
 
     With a ``plane`` both are found on it (the lens bends the tag's diagonals in the image) and mapped back.
     """
+    if len(quads) == 0:
+        return np.zeros((0, 2)), np.zeros(0)
+    xy = quads if plane is None else plane.to_world(quads.reshape(-1, 2)).reshape(-1, 4, 2)
+    centres = np.array([crossing(q) for q in xy])
+    top = (xy[:, 0] + xy[:, 1] - xy[:, 2] - xy[:, 3]) / 2
     if plane is None:
-        top = (quad[0] + quad[1]) / 2 - (quad[2] + quad[3]) / 2
-        return crossing(quad), math.atan2(top[1], top[0])
-    xy = plane.to_world(quad)
-    centre = crossing(xy)
-    top = (xy[0] + xy[1]) / 2 - (xy[2] + xy[3]) / 2
-    ahead = centre + 0.01 * top / max(float(np.linalg.norm(top)), 1e-12)
-    uv = plane.to_pixels(np.array([centre, ahead]))
-    return uv[0], math.atan2(uv[1, 1] - uv[0, 1], uv[1, 0] - uv[0, 0])
+        return centres, np.arctan2(top[:, 1], top[:, 0])
+    ahead = centres + 0.01 * top / np.maximum(np.linalg.norm(top, axis=1, keepdims=True), 1e-12)
+    uv = plane.to_pixels(np.vstack([centres, ahead])).reshape(2, -1, 2)
+    return uv[0], np.arctan2(uv[1, :, 1] - uv[0, :, 1], uv[1, :, 0] - uv[0, :, 0])
 
 
 def detect_aruco(image: np.ndarray, dictionary: str = "DICT_4X4_50",
@@ -243,9 +218,6 @@ def detect_aruco(image: np.ndarray, dictionary: str = "DICT_4X4_50",
     quad whose area on the plane is not a tag's is refused, and centre and heading are found on the plane.
     """
     corners, ids = aruco_corners(image, dictionary, plane)
-    found = []
-    for quad, marker in zip(corners, ids):
-        centre, heading = centre_and_heading(quad, plane)
-        area = float(cv2.contourArea(quad.astype(np.float32)))
-        found.append(Detection(float(centre[0]), float(centre[1]), heading, int(marker), area))
-    return found
+    centres, headings = centres_and_headings(corners, plane)
+    return [Detection(float(c[0]), float(c[1]), float(a), int(k), float(cv2.contourArea(q.astype(np.float32))))
+            for q, k, c, a in zip(corners, ids, centres, headings)]
