@@ -24,11 +24,12 @@ DIM_LEVEL = 128.0  # a frame whose brightest 4x4 px mean is below this grey is d
 REGION_POOL_PX = 4  # dim frames: bright regions found on a 4x4 px max-pooled frame,
 REGION_RATIO = 1.6  # brighter than this many times their surround (a box of REGION_SURROUND pooled px)
 REGION_SURROUND = 31
-REGION_PAD_PX = 12  # each region searched with this margin
-MAX_REGION_AREA = 0.3  # regions covering more of the frame than this: the whole frame is searched
+REGION_PAD_PX = 20  # each region searched with this margin
+MAX_REGION_AREA = 0.3  # regions covering more of the frame than this: the whole frame, OpenCV's constant
 STRETCH_LEVEL = 255.0  # a region is stretched so the frame's brightest 4x4 px mean reaches this grey,
-DIM_BLUR_PX = 1.0  # smoothed (Gaussian sigma, px: the stretch amplifies the noise too)
-DIM_THRESHOLD = 4.0  # and thresholded with this constant (OpenCV's adaptiveThreshConstant, 7)
+DIM_BLUR_PX = 1.2  # smoothed (Gaussian sigma, px: the stretch amplifies the noise too)
+DIM_THRESHOLD = 1.5  # and thresholded with this constant (OpenCV's adaptiveThreshConstant, 7): the
+# regions hold few noise contours, and the fit refuses what is not a tag
 
 
 def aruco_parameters(dim: bool = False) -> cv2.aruco.DetectorParameters:
@@ -85,8 +86,9 @@ class Candidates:
         if top >= DIM_LEVEL or top <= 0.0:
             return _quads(*self.bright.detectMarkers(gray), np.zeros(2))
         boxes = bright_regions(gray)
-        if boxes is None:
-            boxes = [(0, 0, gray.shape[1], gray.shape[0])]
+        if boxes is None:  # bright over much of the frame: all of it, stretched, OpenCV's constant
+            whole = cv2.GaussianBlur(cv2.convertScaleAbs(gray, alpha=STRETCH_LEVEL / top), (0, 0), DIM_BLUR_PX)
+            return _quads(*self.bright.detectMarkers(whole), np.zeros(2))
         read: list[tuple[np.ndarray, int]] = []
         rejected: list[np.ndarray] = []
         for u0, v0, u1, v1 in boxes:
