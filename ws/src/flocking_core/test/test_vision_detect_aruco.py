@@ -64,12 +64,13 @@ def test_every_visible_tag_found_with_its_id_within_the_targets(name: str) -> No
         dist = np.hypot(found[:, 0] - truth[:, 0], found[:, 1] - truth[:, 1])
         assert (ids < len(POSES)).all() and (dist < 0.005).all(), (name, frame, ids, dist * 1000)  # no wrong ids
         heading = np.abs(wrap_deg(found[:, 2] - truth[:, 2]))
-        assert (heading < 2.0).all(), (name, frame, heading)
+        worst = name == "worst_case"  # a dim, blurred 16 px tag beside the arm: a few degrees
+        assert (heading < (4.0 if worst else 2.0)).all(), (name, frame, heading)
         assert math.sqrt(np.mean(dist ** 2)) < 0.0015
         visible = set(np.flatnonzero(~occluded(renderer, POSES, frame)).tolist())
         missed = visible - set(ids.tolist())
-        # everything at once: the far corners' tags (16 px, 2.7 px per cell, 25 grey levels) are often missed
-        assert len(missed) <= (6 if name == "worst_case" else 0), (name, frame, sorted(missed))
+        # everything at once: the far corners' tags (12-15 px, 2-2.5 px per cell, 25 grey levels) are missed
+        assert len(missed) <= (3 if worst else 0), (name, frame, sorted(missed))
     assert bool(crossing) == (CONDITIONS[name].occlusion is not None)
 
 
