@@ -1,10 +1,11 @@
 """The simulated lab (renderer -> camera -> tracker -> LD nodes -> physics, lockstep) on worlds we do not ship.
 
 Worlds of this test's own (``tests/fixtures``): twelve robots in an 8 m arena with A top left, B bottom
-right and a wall with a gap between them; thirty robots in a 9 m arena behind a wall with two gaps; the
-same thirty in a 12 m arena, where the synthetic 1080p camera's position markers are too small for the
-detector. A trial that can run is scored from the tracked poses; one that cannot start (no robot ever
-gets sensing) is aborted with the reason, never run to its timeout as a trial of stopped robots.
+right and a wall with a gap between them; thirty robots in a 9 m arena behind a wall with two gaps (packed
+so tight at the start that neighbouring markers touch in the image). A trial that can run is scored from
+the tracked poses; one that cannot start (no robot ever gets sensing: here a tracker whose detector is set
+to need more contrast than the markers have) is aborted with the reason, never run to its timeout as a
+trial of stopped robots.
 DDS stays on this host (ros_env_factory, offsets 65-67); every wait is bounded.
 """
 from __future__ import annotations
@@ -18,11 +19,12 @@ import pytest
 FIXTURES = Path(__file__).parent / "fixtures"
 
 
-def _lab(world: str, robots: int, record: str = "", sim_timeout: float = 10.0) -> Any:
+def _lab(world: str, robots: int, record: str = "", sim_timeout: float = 10.0,
+         tracker: dict[str, Any] | None = None) -> Any:
     from flock_cli.graph import GraphConfig
 
     return GraphConfig(world=world, robots=robots, sensing="tracker", record_dir=record,
-                       extra_manager={"sim_timeout": sim_timeout})
+                       extra_manager={"sim_timeout": sim_timeout}, tracker=tracker or {})
 
 
 @pytest.mark.parametrize(("world", "robots", "offset"), [("gap12.yaml", 12, 65), ("wall30_9m.yaml", 30, 66)])
@@ -48,10 +50,11 @@ def test_a_lab_trial_whose_robots_get_no_sensing_is_aborted_with_the_reason(ros_
     from flock_cli.graph import Graph
     from trial_manager.client import TrialClient, TrialRejected
 
-    path = str(FIXTURES / "wall30_12m.yaml")
-    with ros_env_factory(67), Graph(_lab(path, 30, str(tmp_path), sim_timeout=4.0)), \
+    path = str(FIXTURES / "gap12.yaml")
+    blind = {"detector.min_contrast": 255.0}  # the markers are 195 grey levels above the floor: never found
+    with ros_env_factory(67), Graph(_lab(path, 12, str(tmp_path), sim_timeout=4.0, tracker=blind)), \
             TrialClient(timeout=30.0) as client:
-        client.wait_ready(30, timeout=120.0)
+        client.wait_ready(12, timeout=120.0)
         with pytest.raises(TrialRejected) as caught:
             client.run_trial(world=path, theta=0.0, seed=3, timeout=600.0, wall_timeout=300.0)
     reason = str(caught.value)

@@ -18,7 +18,9 @@ node's other callbacks. Nothing queues without bound: DDS keeps the newest ``BAC
 ``BACKLOG`` messages wait to be decoded (the oldest gives way), and a decoded frame still waiting for the
 tracker when the next one is decoded is replaced by it (refusals are always handed on); frames given way
 are counted in ``superseded``. A burst of two frames is tracked whole; a tracker slower than the camera
-tracks the newest frames. Frames are handed on in arrival order (the driver's capture order); the tracker
+tracks the newest frames. With ``reliable`` (a simulated lab's camera: lockstep waits for every frame's
+poses) no frame gives way to a newer one, up to ``RELIABLE_BACKLOG`` waiting. Frames are handed on in
+arrival order (the driver's capture order); the tracker
 refuses a frame older than the last.
 """
 from __future__ import annotations
@@ -42,6 +44,7 @@ FrameCallback = Callable[[np.ndarray, int], object]  # (image, capture stamp ns)
 RefuseCallback = Callable[[str], None]  # (why the frame was refused)
 TRANSPORTS = {"raw": (Image, "/camera/image_raw"), "compressed": (CompressedImage, "/camera/image_raw/compressed")}
 BACKLOG = 2  # frames kept by DDS and waiting to be decoded before the oldest gives way
+RELIABLE_BACKLOG = 30  # with reliable frames: every frame is tracked, up to a second of them waiting
 IDLE_CHECK_S = 1.0  # s: how often an idle decode thread checks that its node's context is still up
 INTAKE = QoSProfile(depth=BACKLOG, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
                     durability=DurabilityPolicy.VOLATILE)
@@ -69,6 +72,7 @@ class CameraTopics:
         self.on_frame, self.on_refuse = on_frame, on_refuse
         self.camera_info_error = ""
         self.superseded = 0  # frames replaced by a newer one before they were decoded or tracked
+        self.backlog = RELIABLE_BACKLOG if reliable else BACKLOG
         self._context = node.context
         self._lock = threading.Condition()
         self._waiting: deque[Any] = deque()  # messages not yet decoded, oldest first
@@ -93,9 +97,9 @@ class CameraTopics:
             self._lock.notify()
 
     def _push(self, queue: deque[Any], item: Any) -> None:
-        """Append ``item``, dropping the oldest beyond ``BACKLOG`` (call with the lock held)."""
+        """Append ``item``, dropping the oldest beyond ``backlog`` (call with the lock held)."""
         queue.append(item)
-        if len(queue) > BACKLOG:
+        if len(queue) > self.backlog:
             queue.popleft()
             self.superseded += 1
 
@@ -110,11 +114,12 @@ class CameraTopics:
                 msg = self._waiting.popleft()
             result = self._decode(msg)
             with self._lock:
-                if not isinstance(result, str):  # a newer frame replaces one the tracker has not taken yet
+                if not isinstance(result, str) and self.backlog == BACKLOG:
+                    # best effort: a newer frame replaces one the tracker has not taken yet
                     frames = [r for r in self._decoded if not isinstance(r, str)]
                     self.superseded += len(frames)
                     self._decoded = deque(r for r in self._decoded if isinstance(r, str))
-                self._decoded.append(result)
+                self._push(self._decoded, result)
             try:
                 self._guard.trigger()
             except RuntimeError:  # rclpy's InvalidHandle: the node and its guard condition are gone

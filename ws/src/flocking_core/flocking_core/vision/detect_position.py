@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import cv2
 import numpy as np
@@ -157,27 +158,40 @@ class _Blob:
     level: float
 
 
-def _blob(patch: np.ndarray, config: PositionConfig, centre: tuple[float, float]) -> _Blob | None:
-    """Return the outline of the blob at ``centre`` (px) of ``patch`` at the edge level (module doc, steps 2-3)."""
+def _inside(rect: Sequence[int], shape: tuple[int, ...]) -> bool:
+    """Whether the rectangle (x, y, w, h) px stays clear of the border of an image of ``shape``."""
+    x, y, w, h = rect
+    return x > 0 and y > 0 and x + w < shape[1] and y + h < shape[0]
+
+
+def _blobs(patch: np.ndarray, config: PositionConfig, centre: tuple[float, float]) -> list[_Blob]:
+    """Return the outlines of the blobs of ``patch`` at the edge level (module doc, steps 2-3).
+
+    Every blob clear of the patch's border: markers of packed robots can merge into one candidate at
+    half resolution, and each of them is measured here. With none clear of it, the blob at ``centre`` (px).
+    """
     values = patch.ravel()
     k25, k97 = int(0.25 * (values.size - 1)), int(0.97 * (values.size - 1))
     ordered = np.partition(values, (k25, k97))
     low, high = float(ordered[k25]), float(ordered[k97])
     contrast = high - low
     if contrast < config.min_contrast:
-        return None
+        return []
     level = low + config.edge_level * contrast
     mask = np.where(patch > level, np.uint8(255), np.uint8(0))
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
-        return None
-    body = max(contours, key=lambda c: cv2.pointPolygonTest(c, centre, True))
-    hull = cv2.convexHull(body).reshape(-1, 2).astype(np.float64)
-    if len(hull) < 3:
-        return None
-    outline = _densify(hull)
-    outline = _refine(patch, outline, _polygon(hull)[1], level)
-    return _Blob(outline, hull, low, contrast, level)
+        return []
+    clear = [c for c in contours if _inside(cv2.boundingRect(c), patch.shape) and
+             cv2.contourArea(c) >= config.min_dot_px]
+    bodies = clear or [max(contours, key=lambda c: cv2.pointPolygonTest(c, centre, True))]
+    blobs = []
+    for body in bodies:
+        hull = cv2.convexHull(body).reshape(-1, 2).astype(np.float64)
+        if len(hull) >= 3:
+            outline = _refine(patch, _densify(hull), _polygon(hull)[1], level)
+            blobs.append(_Blob(outline, hull, low, contrast, level))
+    return blobs
 
 
 def _on_plane(blob: _Blob, ring: np.ndarray | None, plane: MarkerPlane, config: PositionConfig,
@@ -216,17 +230,21 @@ _Measured = tuple[np.ndarray, "np.ndarray | None", float]  # centre (m on the pl
 
 
 def _measure(gray: np.ndarray, box: tuple[int, int, int, int, float, float], config: PositionConfig,
-             plane: MarkerPlane | None) -> _Measured | None:
-    """Measure the marker in the region ``box`` of ``gray``; None if it is not one (module doc, steps 2-5)."""
+             plane: MarkerPlane | None) -> list[_Measured]:
+    """Measure the markers in the region ``box`` of ``gray`` (module doc, steps 2-5)."""
     x, y, w, h, u, v = box
     patch = cv2.GaussianBlur(gray[y:y + h, x:x + w], (3, 3), 0).astype(np.float32)
-    blob = _blob(patch, config, (u - x, v - y))
-    if blob is None:
-        return None
+    found = (_measure_blob(patch, blob, config, plane, np.array([x, y], dtype=np.float64))
+             for blob in _blobs(patch, config, (u - x, v - y)))
+    return [m for m in found if m is not None]
+
+
+def _measure_blob(patch: np.ndarray, blob: _Blob, config: PositionConfig, plane: MarkerPlane | None,
+                  origin: np.ndarray) -> _Measured | None:
+    """Measure one blob of a region whose top-left pixel is ``origin``; None if it is not a marker."""
     ring = None if blob.contrast < config.min_ring_contrast else \
         _ring(patch, blob.hull, blob.low + config.ring_level * blob.contrast, blob.contrast, config.min_dot_px)
     area_px, centre_px = _polygon(blob.outline)
-    origin = np.array([x, y], dtype=np.float64)
     if plane is not None:
         measured = _on_plane(blob, ring, plane, config, origin)
         return None if measured is None else (measured[0], measured[1], area_px)
@@ -246,8 +264,8 @@ def detect_position(image: np.ndarray, config: PositionConfig | None = None,
     """
     config = config or PositionConfig()
     gray = to_gray(image)
-    measured = [m for m in (_measure(gray, box, config, plane) for box in
-                            _boxes(_candidates(gray, config), gray.shape, config, plane)) if m is not None]
+    measured = [m for box in _boxes(_candidates(gray, config), gray.shape, config, plane)
+                for m in _measure(gray, box, config, plane)]
     if not measured:
         return []
     centres = np.array([m[0] for m in measured])
