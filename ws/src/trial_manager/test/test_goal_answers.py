@@ -127,7 +127,9 @@ def test_every_goal_of_a_burst_is_answered_with_its_reason(manager: dict[str, An
 
     senders = Senders(clients)
     try:
-        handles, took = _burst(senders, per_client, bound=30.0)
+        # every goal answered (liveness), not how fast: 30 s is the figure on a quiet machine (the run prints
+        # it); a CI machine with other jobs on its 2 cores answered 13 of 20 in 30 s, all of them later
+        handles, took = _burst(senders, per_client, bound=120.0)
         rejected = [goal_hex(h.goal_id) for h in handles if not h.accepted]
         assert len(handles) - len(rejected) <= 1  # one trial at a time (the first goal, unless one still runs)
         assert senders.spin_until(lambda: all(g in senders.reasons for g in rejected), 30.0), \
