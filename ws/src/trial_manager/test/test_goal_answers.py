@@ -128,7 +128,7 @@ def test_every_goal_of_a_burst_is_answered_with_its_reason(manager: dict[str, An
     senders = Senders(clients)
     try:
         # every goal answered (liveness), not how fast: 30 s is the figure on a quiet machine (the run prints
-        # it); a CI machine with other jobs on its 2 cores answered 13 of 20 in 30 s, all of them later
+        # it); a CI machine with other jobs on its 2 cores answered 13 of 20 within 30 s
         handles, took = _burst(senders, per_client, bound=120.0)
         rejected = [goal_hex(h.goal_id) for h in handles if not h.accepted]
         assert len(handles) - len(rejected) <= 1  # one trial at a time (the first goal, unless one still runs)
