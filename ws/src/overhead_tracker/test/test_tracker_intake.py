@@ -97,7 +97,9 @@ class Rig:
         self.host.create_subscription(PoseArray, "/robot_poses",
                                       lambda m: self.tracked.append(poses_from_pose_array(m)), RELIABLE)
         self.refused: list[str] = []
-        self.intake = self.tracker.camera_topics
+        intake = self.tracker.camera_topics
+        assert intake is not None  # the node subscribes to the camera topics (no ``source``)
+        self.intake = intake
         self.passed_on = self.intake.on_refuse
         self.intake.on_refuse = self._on_refuse  # observed on their way to the node's own refusal handling
         self.executor = SingleThreadedExecutor(context=ctx)
