@@ -86,12 +86,13 @@ def declare_detector_parameters(node: ParameterSink) -> None:
         default = item.default
         about = str(item.metadata.get("description", f"position-marker detector threshold {item.name} "
                                                      "(flocking_core.vision.detect.PositionConfig; docs/TRACKER.md)"))
+        low, high = item.metadata.get("range", (-1.0e6, 1.0e6))
         if isinstance(default, bool):
             descriptor = ParameterDescriptor(description=about, read_only=True)
         elif isinstance(default, int):
-            descriptor = int_range(about, 0, 1_000_000, read_only=True)
+            descriptor = int_range(about, int(low), int(high), read_only=True)
         else:
-            descriptor = float_range(about, -1.0e6, 1.0e6, read_only=True)
+            descriptor = float_range(about, low, high, read_only=True)
         node.declare_parameter(DETECTOR_PREFIX + item.name, default, descriptor)
 
 

@@ -1,7 +1,8 @@
 """The thresholds of the position-marker detector (vision/detect_position.py), one plain field each.
 
 The tracker exposes every field as a ROS parameter and settings key ``detector.<field>``
-(``dataclasses.fields``; each field's ``metadata["description"]`` says what it is). Tuning: see
+(``dataclasses.fields``; each field's ``metadata["description"]`` says what it is, ``metadata["range"]``
+its (low, high)). Tuning: see
 docs/TRACKER.md, "Markers in a lab's light".
 """
 from __future__ import annotations
@@ -31,22 +32,27 @@ _LIMITS = {"window_px": (3, 2001), "contrast_ratio": (1.0, 100.0), "min_contrast
            "dot_tolerance": (0.01, 1.0)}
 
 
+def _meta(name: str) -> dict[str, object]:
+    """Return a field's metadata: its description and its range (low, high)."""
+    return {"description": _DESCRIPTIONS[name], "range": _LIMITS[name]}
+
+
 @dataclass(frozen=True)
 class PositionConfig:
     """Thresholds of the ``position`` detector (module doc); pixels, grey levels and fractions."""
 
-    window_px: int = field(default=101, metadata={"description": _DESCRIPTIONS["window_px"]})
-    contrast_ratio: float = field(default=1.8, metadata={"description": _DESCRIPTIONS["contrast_ratio"]})
-    min_contrast: float = field(default=12.0, metadata={"description": _DESCRIPTIONS["min_contrast"]})
-    edge_level: float = field(default=0.5, metadata={"description": _DESCRIPTIONS["edge_level"]})
-    ring_level: float = field(default=0.7, metadata={"description": _DESCRIPTIONS["ring_level"]})
-    min_ring_contrast: float = field(default=0.0, metadata={"description": _DESCRIPTIONS["min_ring_contrast"]})
-    min_body_px: float = field(default=150.0, metadata={"description": _DESCRIPTIONS["min_body_px"]})
-    max_body_px: float = field(default=20000.0, metadata={"description": _DESCRIPTIONS["max_body_px"]})
-    min_dot_px: float = field(default=6.0, metadata={"description": _DESCRIPTIONS["min_dot_px"]})
-    area_tolerance: float = field(default=0.3, metadata={"description": _DESCRIPTIONS["area_tolerance"]})
-    radius_tolerance: float = field(default=0.13, metadata={"description": _DESCRIPTIONS["radius_tolerance"]})
-    dot_tolerance: float = field(default=0.35, metadata={"description": _DESCRIPTIONS["dot_tolerance"]})
+    window_px: int = field(default=101, metadata=_meta("window_px"))
+    contrast_ratio: float = field(default=1.8, metadata=_meta("contrast_ratio"))
+    min_contrast: float = field(default=12.0, metadata=_meta("min_contrast"))
+    edge_level: float = field(default=0.5, metadata=_meta("edge_level"))
+    ring_level: float = field(default=0.7, metadata=_meta("ring_level"))
+    min_ring_contrast: float = field(default=0.0, metadata=_meta("min_ring_contrast"))
+    min_body_px: float = field(default=150.0, metadata=_meta("min_body_px"))
+    max_body_px: float = field(default=20000.0, metadata=_meta("max_body_px"))
+    min_dot_px: float = field(default=6.0, metadata=_meta("min_dot_px"))
+    area_tolerance: float = field(default=0.3, metadata=_meta("area_tolerance"))
+    radius_tolerance: float = field(default=0.13, metadata=_meta("radius_tolerance"))
+    dot_tolerance: float = field(default=0.35, metadata=_meta("dot_tolerance"))
 
     def __post_init__(self) -> None:
         """Refuse impossible thresholds with a ValueError naming the field."""
