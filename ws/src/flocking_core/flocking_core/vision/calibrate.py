@@ -109,7 +109,7 @@ def fit_image(image: np.ndarray, target: CalibrationTarget, lens: Calibration,
     """
     centres = {m.marker_id: (m.x, m.y) for m in target.markers}
     seen: dict[int, list[tuple[float, float]]] = {}
-    for d in detect_aruco(image, target.dictionary):
+    for d in detect_aruco(image, target.dictionary, one_per_id=False):
         seen.setdefault(d.marker_id, []).append((d.u, d.v))
     pix: list[tuple[float, float]] = []
     world: list[tuple[float, float]] = []

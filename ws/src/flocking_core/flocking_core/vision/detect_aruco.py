@@ -155,11 +155,13 @@ def _fitted(bank: TagBank, gray: np.ndarray, tags: list[tuple[np.ndarray, int, b
     return kept
 
 
-def aruco_corners(image: np.ndarray, dictionary: str = "DICT_4X4_50",
-                  plane: MarkerPlane | None = None) -> tuple[np.ndarray, np.ndarray]:
+def aruco_corners(image: np.ndarray, dictionary: str = "DICT_4X4_50", plane: MarkerPlane | None = None,
+                  one_per_id: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Return the corners (m, 4, 2) px (marker's top-left, top-right, bottom-right, bottom-left) and ids (m,).
 
     With a ``plane`` (the calibrated marker plane and the tags' size) only tag-sized quads are kept.
+    ``one_per_id``: the best-read quad of each id only (a robot's tag); False keeps every tag of an id
+    that is seen more than once (a calibration target must see its duplicates to refuse them).
     """
     gray = to_gray(image)
     candidates, bank = _detector(dictionary)
@@ -167,16 +169,16 @@ def aruco_corners(image: np.ndarray, dictionary: str = "DICT_4X4_50",
     tags = [(q, k, True) for q, k in read] + [(q, k, False) for q, k in _decoded(bank, gray, rejected, plane)]
     kept = _fitted(bank, gray, tags, plane)
     sized = tag_sized(np.array([quad for _, quad, _ in kept]), plane)
-    return _unique([tag for tag, ok in zip(kept, sized) if ok])
+    return _unique([tag for tag, ok in zip(kept, sized) if ok], one_per_id)
 
 
-def _unique(found: list[tuple[float, np.ndarray, int]]) -> tuple[np.ndarray, np.ndarray]:
-    """Keep, best score first, one quad per id and none whose centre lies inside a kept one."""
+def _unique(found: list[tuple[float, np.ndarray, int]], one_per_id: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Keep, best score first, none whose centre lies inside a kept one, and (``one_per_id``) one quad per id."""
     kept: list[tuple[np.ndarray, int]] = []
     for _, quad, marker in sorted(found, key=lambda item: -item[0]):
-        centre = quad.mean(axis=0)
-        if any(k == marker or cv2.pointPolygonTest(q.astype(np.float32), (float(centre[0]), float(centre[1])),
-                                                   False) >= 0 for q, k in kept):
+        centre = (float(quad[:, 0].mean()), float(quad[:, 1].mean()))
+        if any((one_per_id and k == marker) or cv2.pointPolygonTest(q.astype(np.float32), centre, False) >= 0
+               for q, k in kept):
             continue
         kept.append((quad, marker))
     if not kept:
@@ -210,14 +212,15 @@ def centres_and_headings(quads: np.ndarray, plane: MarkerPlane | None) -> tuple[
     return uv[0], np.arctan2(uv[1, :, 1] - uv[0, :, 1], uv[1, :, 0] - uv[0, :, 0])
 
 
-def detect_aruco(image: np.ndarray, dictionary: str = "DICT_4X4_50",
-                 plane: MarkerPlane | None = None) -> list[Detection]:
+def detect_aruco(image: np.ndarray, dictionary: str = "DICT_4X4_50", plane: MarkerPlane | None = None,
+                 one_per_id: bool = True) -> list[Detection]:
     """Find the ArUco tags in ``image`` (``aruco`` mode): centre = diagonals' crossing, heading = tag's up edge.
 
     ``plane``: the calibrated marker plane and the tags' size (``MarkerGeometry.aruco_side``); with it a
     quad whose area on the plane is not a tag's is refused, and centre and heading are found on the plane.
+    ``one_per_id``: see ``aruco_corners``.
     """
-    corners, ids = aruco_corners(image, dictionary, plane)
+    corners, ids = aruco_corners(image, dictionary, plane, one_per_id)
     centres, headings = centres_and_headings(corners, plane)
     return [Detection(float(c[0]), float(c[1]), float(a), int(k), float(cv2.contourArea(q.astype(np.float32))))
             for q, k, c, a in zip(corners, ids, centres, headings)]
