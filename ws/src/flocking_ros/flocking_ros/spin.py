@@ -68,6 +68,9 @@ def spin_nodes(nodes: Sequence[Node], executor: Executor | None = None) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:  # rclpy's RCLError "context is not valid": a signal shut the context down mid-wait
+        if rclpy.ok():
+            raise
     finally:
         report_callbacks()
         for node in nodes:
