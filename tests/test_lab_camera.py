@@ -13,7 +13,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 from typing import Any
 
@@ -53,17 +52,21 @@ def _video(tmp_path: Path) -> tuple[Path, Path]:
     return video, calibration
 
 
+LINES = threading.Condition()  # notified by _collect at every stderr line of a process under test
+
+
 def _collect(proc: subprocess.Popen, lines: list[str]) -> None:
     assert proc.stderr is not None
     for line in proc.stderr:
-        lines.append(line)
+        with LINES:
+            lines.append(line)
+            LINES.notify_all()
 
 
 def _wait(predicate: Any, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while not predicate() and time.monotonic() < deadline:
-        time.sleep(0.1)
-    return bool(predicate())
+    """Wait until ``predicate()`` (of the collected lines) holds, or ``timeout`` s; return whether it does."""
+    with LINES:
+        return bool(LINES.wait_for(predicate, timeout))
 
 
 def test_flock_tracker_params_checks_a_settings_file(tmp_path: Path) -> None:
