@@ -8,10 +8,13 @@ from __future__ import annotations
 import numpy as np
 
 from flocking_core.trial.loop import (
+    R_REMAINING,
+    R_START_REMAINING,
     RESULT_SIZE,
     begin_cycle,
     end_cycle,
     mark_start,
+    remaining_distance,
     score_trial,
     trial_over,
     trial_result,
@@ -53,10 +56,15 @@ class TrialBook:
         self.step = 0
         self._goal_area = world.area_array("goal")
         self._d2 = np.empty((self.n, self.n))
+        self._start_remaining = float("nan")
+        self._last: tuple[np.ndarray, np.ndarray] | None = None  # x, y (m) after the latest cycle
 
     def mark_start(self, poses: np.ndarray) -> None:
         """Robots that start inside B count as entered at step 0."""
-        mark_start(_column(poses, 0), _column(poses, 1), self._goal_area, self.entered, self.goal_step)
+        x, y = _column(poses, 0), _column(poses, 1)
+        mark_start(x, y, self._goal_area, self.entered, self.goal_step)
+        self._start_remaining = remaining_distance(x, y, self._goal_area, self.entered, self.failed, self.goal_count)
+        self._last = (x, y)
 
     def fail(self, robot: int) -> bool:
         """Fail one robot now (on request); False if it had already failed."""
@@ -79,7 +87,8 @@ class TrialBook:
     def end_cycle(self, before: np.ndarray, after: np.ndarray) -> bool:
         """Path lengths and entries into B after the cycle's motion; True when the trial is over."""
         self.step += 1
-        end_cycle(self.step, _column(before, 0), _column(before, 1), _column(after, 0), _column(after, 1),
+        self._last = (_column(after, 0), _column(after, 1))
+        end_cycle(self.step, _column(before, 0), _column(before, 1), self._last[0], self._last[1],
                   self.failed, self._goal_area, self.path, self.entered, self.goal_step)
         return self.done
 
@@ -93,6 +102,10 @@ class TrialBook:
         row = np.zeros(RESULT_SIZE)
         score_trial(self.step, self.dt, self.spread_sum, self.path, self.entered, self.goal_count,
                     self.task.weights.as_array(), int(self.failed.sum()), row)
+        if self._last is not None:
+            row[R_REMAINING] = remaining_distance(self._last[0], self._last[1], self._goal_area, self.entered,
+                                                  self.failed, self.goal_count)
+        row[R_START_REMAINING] = self._start_remaining
         return trial_result(row, self.fail_step, self.goal_step, self.path, self.dt)
 
 

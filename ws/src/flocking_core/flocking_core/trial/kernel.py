@@ -15,10 +15,13 @@ from flocking_core.ld.controller import STATE_SIZE, controller_update
 from flocking_core.ld.law import CONTROLLER_BOIDS, I_M, I_N
 from flocking_core.trial.commands import cell_commands
 from flocking_core.trial.loop import (
+    R_REMAINING,
+    R_START_REMAINING,
     begin_cycle,
     begin_cycle_points,
     end_cycle,
     mark_start,
+    remaining_distance,
     score_trial,
     trial_over,
 )
@@ -111,6 +114,7 @@ def simulate_trial(trials: TrialInputs, k: int, world: WorldArrays, robot: Robot
     spread_sum = 0.0
     step = 0
     n_entered = mark_start(px, py, goal_area, entered, goal_step)
+    start_remaining = remaining_distance(px, py, goal_area, entered, failed, goal_count)
     while not trial_over(step, max_steps, n_entered, goal_count):
         if record:
             _record(trajectory, step, px, py, heading)
@@ -163,6 +167,8 @@ def simulate_trial(trials: TrialInputs, k: int, world: WorldArrays, robot: Robot
     if record:
         _record(trajectory, step, px, py, heading)
     score_trial(step, dt, spread_sum, path, entered, goal_count, task.weights, failures, result)
+    result[R_REMAINING] = remaining_distance(px, py, goal_area, entered, failed, goal_count)
+    result[R_START_REMAINING] = start_remaining
 
 
 @njit(cache=True, error_model="numpy")

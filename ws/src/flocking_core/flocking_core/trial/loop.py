@@ -30,9 +30,9 @@ from flocking_core.trial.task import (
 )
 from flocking_core.world.sensing import pairwise_d2
 
-# Columns of a trial's result row.
-R_T, R_D, R_I, R_C, R_COMPLETED, R_FAILURES, R_STEPS = range(7)
-RESULT_SIZE = 7
+# Columns of a trial's result row (R_REMAINING, R_START_REMAINING: ``remaining_distance`` at the end, at the start).
+R_T, R_D, R_I, R_C, R_COMPLETED, R_FAILURES, R_STEPS, R_REMAINING, R_START_REMAINING = range(9)
+RESULT_SIZE = 9
 
 
 @njit(cache=True, error_model="numpy")
@@ -99,12 +99,43 @@ def trial_over(step: int, max_steps: int, entered: int, goal_count: int) -> bool
 
 
 @njit(cache=True, error_model="numpy")
+def remaining_distance(px: np.ndarray, py: np.ndarray, goal_area: np.ndarray, entered: np.ndarray,
+                       failed: np.ndarray, goal_count: int) -> float:
+    """Mean distance (m) to B of the ``goal_count`` robots nearest to ending the trial; 0 once it is over.
+
+    A robot that has entered B counts 0; the rest are the robots still outside B nearest to it
+    (straight line to the area's nearest point), working robots before failed ones.
+    """
+    x0, y0, x1, y1 = goal_area[0], goal_area[1], goal_area[2], goal_area[3]
+    n = px.shape[0]
+    key = np.empty(n)
+    dist = np.empty(n)
+    count = 0
+    for i in range(n):
+        if entered[i]:
+            continue
+        dx = max(x0 - px[i], 0.0, px[i] - x1)
+        dy = max(y0 - py[i], 0.0, py[i] - y1)
+        dist[count] = math.sqrt(dx * dx + dy * dy)
+        key[count] = dist[count] + (1e9 if failed[i] else 0.0)
+        count += 1
+    need = min(goal_count - (n - count), count)
+    if need <= 0 or goal_count <= 0:
+        return 0.0
+    nearest = np.argsort(key[:count])[:need]
+    total = 0.0
+    for k in range(need):
+        total += dist[nearest[k]]
+    return total / goal_count
+
+
+@njit(cache=True, error_model="numpy")
 def score_trial(step: int, dt: float, spread_sum: float, path: np.ndarray, entered: np.ndarray, goal_count: int,
                 weights: np.ndarray, failures: int, result: np.ndarray) -> None:
     """Score a trial that ended after ``step`` cycles of ``dt`` s into its result row.
 
-    The row's columns ``R_*`` are T, D, I, C, completed, failures and steps; ``spread_sum`` is the
-    sum of the cycles' spreads (m).
+    The row's columns ``R_*`` are T, D, I, C, completed, failures and steps (the caller fills
+    ``R_REMAINING`` and ``R_START_REMAINING``); ``spread_sum`` is the sum of the cycles' spreads (m).
     """
     t = step * dt
     d = mean_success_path(path, entered)
@@ -137,4 +168,5 @@ def trial_result(row: np.ndarray, fail_step: np.ndarray, goal_step: np.ndarray, 
     return TrialResult(T=float(row[R_T]), D=float(row[R_D]), I=float(row[R_I]), C=float(row[R_C]),
                        completed=bool(row[R_COMPLETED]), failures=int(row[R_FAILURES]),
                        failed_at=failed_at, entered_at=entered_at, path_length=path.copy(),
-                       trajectory=trajectory)
+                       trajectory=trajectory, remaining=float(row[R_REMAINING]),
+                       start_remaining=float(row[R_START_REMAINING]))

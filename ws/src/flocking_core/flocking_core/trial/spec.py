@@ -79,3 +79,5 @@ class TrialResult:
     entered_at: np.ndarray
     path_length: np.ndarray
     trajectory: Trajectory | None = None
+    remaining: float = math.nan  # m, ``loop.remaining_distance`` at the end (0 for a completed trial)
+    start_remaining: float = math.nan  # m, the same at the start
