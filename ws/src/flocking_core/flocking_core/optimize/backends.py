@@ -17,7 +17,7 @@ import os
 from collections import deque
 from typing import Any, Callable, Deque, Dict, Iterable, List, Optional, Sequence, Set, Tuple
 
-from .keys import ResultRow, result_row
+from .keys import EngineRow, engine_row
 
 __all__ = [
     "Evaluate",
@@ -66,12 +66,12 @@ def load_evaluator(spec: Optional[str]) -> Evaluate:
     return fn
 
 
-def eval_chunk(evaluate: Evaluate, world: str, specs: List[Any]) -> List[ResultRow]:
-    """Evaluate one chunk and reduce the results to stored rows (picklable, small)."""
+def eval_chunk(evaluate: Evaluate, world: str, specs: List[Any]) -> List[EngineRow]:
+    """Evaluate one chunk and reduce the results to rows (picklable, small; the runner applies the cost rule)."""
     results = list(evaluate(world, specs))
     if len(results) != len(specs):
         raise RuntimeError(f"evaluate returned {len(results)} results for {len(specs)} trials")
-    return [result_row(r) for r in results]
+    return [engine_row(r) for r in results]
 
 
 class Backend(abc.ABC):

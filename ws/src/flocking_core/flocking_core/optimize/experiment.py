@@ -94,6 +94,7 @@ class Experiment:
     escape: str = "none"  # trapped-cycle escape (escape.py): "none" = the paper's method, or "restart"
     escape_candidates: int = 8  # fresh random sets tried by an escape (besides the current set)
     escape_trials: int = 10  # trials per candidate set of an escape (counted in the run's budget)
+    timeout_cost: str = "paper"  # cost of a timed-out trial (task.TIMEOUT_COSTS): "paper" = eq. 1 alone
     source: str = "<dict>"
     yaml_text: str = ""
 
@@ -137,6 +138,8 @@ class Experiment:
         if self.escape != "none":
             out.update(escape=self.escape, escape_candidates=self.escape_candidates,
                        escape_trials=self.escape_trials)
+        if self.timeout_cost != "paper":
+            out["timeout_cost"] = self.timeout_cost
         return out
 
     def config_hash(self) -> str:

@@ -13,6 +13,7 @@ from flocking_core.checks import ModelError, parse_yaml
 from flocking_core.ld import law
 from flocking_core.ld.params import DEFAULT_GRIDS, PARAM_NAMES, LDParams
 from flocking_core.trial.spec import TrialSpec
+from flocking_core.trial.task import TIMEOUT_COSTS
 
 from . import experiment_checks as check
 from .experiment import BASELINE_METHODS, BaselineConfig, Condition, Experiment, ExperimentError
@@ -23,13 +24,14 @@ CONTROLLERS = tuple(law.CONTROLLERS)  # the controller names, LD first
 
 _TOP_KEYS = {
     "name", "description", "seed", "runs", "timeout", "optimizer", "conditions",
-    "controllers", "grids", "baselines", "runner",
+    "controllers", "grids", "baselines", "runner", "task",
 }
 _OPT_KEYS = {"cycles", "eta", "gamma", "epsilon", "max_iterations", "eval_trials", "quantile", "eta_rule", "escape",
              "escape_candidates", "escape_trials"}
 _COND_KEYS = {"name", "world", "theta", "controller"}
 _BASE_KEYS = {"methods", "budget", "trials_per_suggestion", "batch", "checkpoints", "controllers"}
 _RUNNER_KEYS = {"chunk_size", "lookahead"}
+_TASK_KEYS = {"timeout_cost"}
 
 
 def list_experiments() -> list[str]:
@@ -86,7 +88,17 @@ def experiment_from_dict(
     runner = _runner(data, source)
     return Experiment(name=name, description=description, seed=seed, runs=runs, timeout=timeout,
                       conditions=conditions, grids=grids, baselines=baselines, source=source,
-                      yaml_text=yaml_text, **optimizer, **runner)
+                      yaml_text=yaml_text, timeout_cost=_timeout_cost(data, source), **optimizer, **runner)
+
+
+def _timeout_cost(data: Mapping[str, Any], source: str) -> str:
+    """Return the ``task`` section's ``timeout_cost`` (default "paper": eq. 1 alone; see ``task.timeout_charge``)."""
+    task = check.mapping(data.get("task", {}) or {}, source, "task")
+    check.check_keys(task, _TASK_KEYS, source, "task")
+    rule = task.get("timeout_cost", "paper")
+    if rule not in TIMEOUT_COSTS:
+        raise check.fail(source, "task.timeout_cost", f"expected one of {', '.join(TIMEOUT_COSTS)}, got {rule!r}")
+    return str(rule)
 
 
 def _optimizer(data: Mapping[str, Any], source: str) -> dict[str, Any]:

@@ -11,7 +11,8 @@ import hashlib
 from dataclasses import dataclass
 from typing import Any, Tuple
 
-__all__ = ["TrialKey", "TrialRequest", "ResultRow", "trial_seed", "derive_seed", "result_row"]
+__all__ = ["TrialKey", "TrialRequest", "ResultRow", "EngineRow", "trial_seed", "derive_seed", "result_row",
+           "engine_row", "charged_row"]
 
 
 @dataclass(frozen=True, order=True)
@@ -93,3 +94,24 @@ def result_row(result: Any) -> ResultRow:
         bool(result.completed),
         int(result.failures),
     )
+
+
+# A ResultRow and the remaining share R / R0 of the way to B (NaN when the evaluator did not report it):
+# what an evaluation returns before the experiment's timeout-cost rule (``charged_row``).
+EngineRow = Tuple[float, float, float, float, bool, int, float]
+
+
+def engine_row(result: Any) -> EngineRow:
+    """Return ``result_row(result)`` and the remaining share (``remaining / start_remaining``; 0 at R0 = 0)."""
+    remaining = float(getattr(result, "remaining", float("nan")))
+    start = float(getattr(result, "start_remaining", float("nan")))
+    share = remaining / start if start > 0.0 else (0.0 if start == 0.0 else float("nan"))
+    return (*result_row(result), share)
+
+
+def charged_row(row: EngineRow, rule: str, timeout: float) -> ResultRow:
+    """Return the stored row of an evaluation: C plus ``task.timeout_charge`` of ``rule`` (s of ``timeout``)."""
+    from flocking_core.trial.task import timeout_charge
+
+    t, d, i, c, completed, failures, share = row
+    return (t, d, i, c + timeout_charge(rule, completed, share, timeout), completed, failures)

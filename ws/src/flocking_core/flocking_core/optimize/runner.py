@@ -23,7 +23,7 @@ from .backends import Backend, InlineBackend
 from .baselines import BaselineRun
 from .escape import racing_run
 from .experiment import Experiment, select
-from .keys import ResultRow, TrialRequest
+from .keys import EngineRow, TrialRequest, charged_row
 from .optimizer import OptimisationRun, RacingRun
 from .store import ResultStore, StoreError
 
@@ -194,8 +194,9 @@ class ExperimentRunner:
         session = store.start_session(exp.name, self.argv, code)
         return session, store.count_trials(exp.name, [c.name for c in self.conditions], self.n_runs)
 
-    def _absorb(self, reqs: List[TrialRequest], rows: List[ResultRow], inflight_keys: set, session: int) -> None:
-        """Store one finished chunk, tell its jobs and record the session's progress."""
+    def _absorb(self, reqs: List[TrialRequest], evaluated: List[EngineRow], inflight_keys: set, session: int) -> None:
+        """Store one finished chunk (costs under the experiment's ``timeout_cost``), tell its jobs, record progress."""
+        rows = [charged_row(r, self.exp.timeout_cost, req.timeout) for req, r in zip(reqs, evaluated)]
         self.store.add_trials(self.exp.name, zip(reqs, rows), commit=False)
         for req, row in zip(reqs, rows):
             inflight_keys.discard(req.key)

@@ -62,6 +62,30 @@ class TaskConfig:
         return int(round(period_steps))
 
 
+# Rules for the cost of a timed-out trial (an experiment's ``task.timeout_cost``); "paper" = eq. 1 alone.
+TIMEOUT_COSTS: tuple[str, ...] = ("paper", "distance_to_goal")
+
+
+def timeout_charge(rule: str, completed: bool, remaining_share: float, timeout: float,
+                   weights: CostWeights = CostWeights()) -> float:
+    """Return the cost added to a trial's C by the timeout-cost rule ``rule`` (0 for "paper" and completed trials).
+
+    "distance_to_goal": a timed-out trial adds alpha * timeout * R / R0, where R / R0
+    (``remaining_share``) is the robots' remaining distance to B at the end over that at the start
+    (``loop.remaining_distance``): the rest of the way charged at the time term's rate for the whole
+    way. A swarm that stays at A pays a second timeout; one that got near B pays little more than
+    the paper's cost. ValueError for an unknown rule or a timed-out trial without a finite share.
+    """
+    if rule not in TIMEOUT_COSTS:
+        raise ValueError(f"unknown timeout cost {rule!r} (known: {', '.join(TIMEOUT_COSTS)})")
+    if rule == "paper" or completed:
+        return 0.0
+    if not math.isfinite(remaining_share):
+        raise ValueError("timeout cost 'distance_to_goal' needs the trial's remaining distance to B, which its "
+                         "evaluator did not report (TrialResult.remaining, start_remaining)")
+    return weights.alpha * timeout * remaining_share
+
+
 def timeout_steps(timeout: float, dt: float) -> int:
     """Return the number of sensory cycles of ``dt`` s in a timeout of ``timeout`` s."""
     return int(math.ceil(timeout / dt - 1e-9))
