@@ -5,4 +5,4 @@
 set -eo pipefail
 # shellcheck source=/dev/null
 source /opt/flock/scripts/env.sh
-exec python -m flock_cli.containers.role "$@"
+exec python -m flock_testbeds.containers.role "$@"

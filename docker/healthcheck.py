@@ -1,7 +1,7 @@
 """The image's HEALTHCHECK: exit 0 when this container's role is healthy, 1 (with the reason) otherwise.
 
 Standard library only and no ROS start-up, so a check costs a few milliseconds of CPU. The role is the one
-``flock_cli.containers.role`` wrote to ``/tmp/flock_role`` before it started the node:
+``flock_testbeds.containers.role`` wrote to ``/tmp/flock_role`` before it started the node:
 - ``discovery``: the discovery server's UDP port (``/tmp/flock_port``) is bound;
 - a node role: ``FLOCK_HEALTH_FILE`` (``flocking_ros.health``) was rewritten in the last ``STALE_S`` s, and at
   least one of its publishers has a matched subscriber (the node is in the graph and heard);

@@ -57,7 +57,7 @@ for f in /usr/bin/flock /bin/flock; do
 done
 
 # --------------------------------------------------------------------------------------------
-# Network tools for the emulated radio LAN (flock_cli.lan, `flock bench lan`, tests/test_lan.py):
+# Network tools for the emulated radio LAN (flock_testbeds.lan, `flock bench lan`, tests/test_lan.py):
 # ip (iproute2) and iptables, installed with apt-get when missing and running as root; without
 # root the LAN cannot be built anyway (its tests skip), so nothing is asked for. Two `command -v`
 # checks when present: the fast path stays fast.

@@ -3,7 +3,7 @@
 # (scripts/setup.sh runs it last; about a minute the first time, a tenth of a second after that).
 #   The cache folder is numba's own: ${NUMBA_CACHE_DIR:-<repo>/.cache/numba}/<hash>, the hash that
 #   flocking_core.jit_cache computes over every kernel module (the same default as scripts/env.sh).
-#   python -m flock_cli.warm fills it; the stamp <folder>/.warmed records the kernel files' sizes and
+#   python -m flock_bringup.warm fills it; the stamp <folder>/.warmed records the kernel files' sizes and
 #   times and the requirements' stamp, so it runs again when any of them changes (numba itself
 #   recompiles a kernel whose file changed).
 #   LD_FLOCKING_SKIP_WARM=1 skips it (the kernels are then compiled by whatever runs them first, each
@@ -58,7 +58,7 @@ mkdir -p "$ROOT/.cache"
     export LD_FLOCKING_SKIP_SETUP=1
     # shellcheck source=scripts/env.sh
     source "$ROOT/scripts/env.sh" >/dev/null
-    python -m flock_cli.warm
+    python -m flock_bringup.warm
 ) >"$ROOT/.cache/warm.log" 2>&1 && rc=0 || rc=$?
 [ "$rc" -lt 128 ] || exit "$rc"  # interrupted: no stamp, the next setup tries again
 if [ "$rc" = 0 ]; then

@@ -18,7 +18,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / "ws" / "src"
 OUR_PACKAGES = ("flocking_core", "flocking_interfaces", "flocking_ros", "ld_flocking", "swarm_sim",
-                "trial_manager", "overhead_tracker", "lab_view", "flock_cli")
+                "trial_manager", "overhead_tracker", "lab_view", "flock_bringup", "flock_testbeds", "flock_bench",
+                "flock_studies", "flock_cli")
 MAX_MODULE_LINES = 300
 MAX_FUNCTION_LINES = 60
 
@@ -36,6 +37,10 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("flocking_interfaces",)),
     ("base", ("flocking_ros",)),
     ("peers", ("ld_flocking", "swarm_sim", "trial_manager", "overhead_tracker", "lab_view")),
+    ("base", ("flock_bringup",)),
+    ("base", ("flock_testbeds",)),
+    ("base", ("flock_bench",)),
+    ("base", ("flock_studies",)),
     ("base", ("flock_cli",)),
 )
 # The robot side runs on the robot: of flocking_core it may use only these units.

@@ -1,6 +1,6 @@
 """A trial manager process SIGKILLed mid-trial leaves its bag readable up to the last second before the kill.
 
-The graph (flock_cli.graph.Graph: simulator in real time, the trial manager recording, five LD nodes) runs
+The graph (flock_bringup.graph.Graph: simulator in real time, the trial manager recording, five LD nodes) runs
 a long trial; once the bag's streamed messages span two wall seconds the manager is SIGKILLed (not
 restarted). The .mcap it leaves (no summary, no footer, no metadata.yaml) is read with the mcap library's
 streaming reader: its newest message is less than a second older than the kill, and the cycles' /sim/poses
@@ -49,7 +49,7 @@ def _pose_span(record: Path) -> float:
 
 @pytest.fixture()
 def graph(ros_env_factory, tmp_path: Path) -> Any:
-    from flock_cli.graph import Graph, GraphConfig
+    from flock_bringup.graph import Graph, GraphConfig
     from trial_manager.client import TrialClient
 
     record = tmp_path / "bags"

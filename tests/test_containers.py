@@ -14,9 +14,9 @@ from typing import Iterator
 
 import pytest
 
-from flock_cli.containers import docker_cli
-from flock_cli.containers.bench import Swarm, kill_check, stop_check
-from flock_cli.containers.compose import DEFAULT_IMAGE, SwarmSpec
+from flock_bench.containers import Swarm, kill_check, stop_check
+from flock_testbeds.containers import docker_cli
+from flock_testbeds.containers.compose import DEFAULT_IMAGE, SwarmSpec
 
 ROBOTS = 4
 IMAGE = os.environ.get("FLOCK_TEST_IMAGE", DEFAULT_IMAGE)
@@ -74,7 +74,7 @@ def test_a_trial_run_from_the_host_joins_the_containerised_graph(swarm: Swarm) -
     import subprocess
     import sys
 
-    from flock_cli.discovery import client_env
+    from flock_bringup.discovery import client_env
 
     env = dict(os.environ, **client_env(server=swarm.spec.server_address(), super_client=True),
                FASTDDS_BUILTIN_TRANSPORTS="UDPv4")

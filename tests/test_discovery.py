@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pytest
 
-from flock_cli.discovery import SERVER_RESTART_DELAY_S, client_env
+from flock_bringup.discovery import SERVER_RESTART_DELAY_S, client_env
 
 TINY = str(Path(__file__).parent / "fixtures" / "tiny5.yaml")
 
@@ -64,7 +64,7 @@ def as_client(monkeypatch):
 @in_fresh_interpreter
 def test_trial_survives_the_discovery_server_and_a_new_node_joins_after_its_restart(ros_env_factory, tmp_path,
                                                                                       as_client):
-    from flock_cli.graph import Graph, GraphConfig
+    from flock_bringup.graph import Graph, GraphConfig
     from trial_manager.client import TrialClient
 
     with ros_env_factory(13):

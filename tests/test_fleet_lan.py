@@ -1,4 +1,4 @@
-"""``flock fleet stop`` over the emulated radio LAN (``flock_cli.lan``), at 10 % loss each way on every robot link.
+"""``flock fleet stop`` over the emulated radio LAN (``flock_testbeds.lan``), at 10 % loss each way on every robot link.
 
 Three robots' LD nodes (``flock robot``), each in its own namespace, a plain client of the discovery server
 in the workstation's namespace, where the simulator (real time), the trial manager and ``flock fleet`` run.
@@ -28,11 +28,11 @@ from typing import Any, Callable, Iterator
 
 import pytest
 
-from flock_cli.discovery import lossy_link_env
-from flock_cli.lan.cleanup import leftovers
-from flock_cli.lan.control import DriverError, DriverProcess
-from flock_cli.lan.graph import LanGraph, LanGraphConfig
-from flock_cli.lan.netns import WS, Lan, robot_host, unavailable
+from flock_bringup.discovery import lossy_link_env
+from flock_testbeds.lan.cleanup import leftovers
+from flock_testbeds.lan.control import DriverError, DriverProcess
+from flock_testbeds.lan.graph import LanGraph, LanGraphConfig
+from flock_testbeds.lan.netns import WS, Lan, robot_host, unavailable
 
 ROBOTS = 3
 STOP_S = 0.5  # s: every robot halted this long after the command left (a discovered sender, or through the relay)

@@ -164,7 +164,7 @@ def test_flock_tracker_run_takes_a_camera_drivers_compressed_frames(ros_env_fact
         run = subprocess.Popen([sys.executable, "-m", "flock_cli", "tracker", "run", "--camera-source", "ros",
                                 "--camera-transport", "compressed", "--calibration", str(calibration)],
                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        driver = subprocess.Popen([sys.executable, "-m", "flock_cli.bench_camera", "--encoding", "jpeg", "--fps", "15",
+        driver = subprocess.Popen([sys.executable, "-m", "flock_bench.camera", "--encoding", "jpeg", "--fps", "15",
                                    "--seconds", "120", "--warmup", "0", "--loop", "8"],
                                   env=dict(os.environ, **camera_dds_env()), stdin=subprocess.DEVNULL,
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

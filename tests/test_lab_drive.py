@@ -50,7 +50,7 @@ def _set_manager_parameter(name: str, value: float) -> None:
 
 @pytest.fixture(scope="module")
 def driving_lab(ros_env_factory: Any) -> Iterator[Any]:
-    from flock_cli.graph import Graph, GraphConfig
+    from flock_bringup.graph import Graph, GraphConfig
     from trial_manager.client import TrialClient
 
     config = GraphConfig(world=WORLD, robots=ROBOTS, mode="realtime", sensing="tracker", reposition="drive",

@@ -1,6 +1,6 @@
 """The simulated lab end to end: renderer -> camera frames -> tracker -> LD nodes -> physics, in lockstep.
 
-A graph with ``sensing`` = ``tracker`` (``flock_cli.graph``): the synthetic overhead camera renders
+A graph with ``sensing`` = ``tracker`` (``flock_bringup.graph``): the synthetic overhead camera renders
 every cycle's 1080p frame of the simulator's poses, the tracker finds the position-only markers,
 gives every robot its sensing on the trial manager's go and publishes the poses the trial manager
 scores from. Checked: the trial is scored from the tracker's poses (pose source, frames, no ID
@@ -30,7 +30,7 @@ FOXGLOVE_PORT = 21000 + os.getpid() % 1000
 
 
 def _graph(extra_camera: dict[str, Any] | None = None) -> Any:
-    from flock_cli.graph import Graph, GraphConfig
+    from flock_bringup.graph import Graph, GraphConfig
 
     config = GraphConfig(world=WORLD, robots=ROBOTS, sensing="tracker", camera=extra_camera or {},
                          extra_manager={"sim_timeout": 6.0, "lost_timeout": 0.5},

@@ -21,7 +21,7 @@ FIXTURES = Path(__file__).parent / "fixtures"
 
 def _lab(world: str, robots: int, record: str = "", sim_timeout: float = 10.0,
          tracker: dict[str, Any] | None = None) -> Any:
-    from flock_cli.graph import GraphConfig
+    from flock_bringup.graph import GraphConfig
 
     return GraphConfig(world=world, robots=robots, sensing="tracker", record_dir=record,
                        extra_manager={"sim_timeout": sim_timeout}, tracker=tracker or {})
@@ -30,7 +30,7 @@ def _lab(world: str, robots: int, record: str = "", sim_timeout: float = 10.0,
 @pytest.mark.parametrize(("world", "robots", "offset"), [("gap12.yaml", 12, 65), ("wall30_9m.yaml", 30, 66)])
 def test_a_trial_on_our_own_world_is_scored_from_the_tracked_poses(world: str, robots: int, offset: int,
                                                                     ros_env_factory: Any) -> None:
-    from flock_cli.graph import Graph
+    from flock_bringup.graph import Graph
     from trial_manager.client import TrialClient
 
     path = str(FIXTURES / world)
@@ -47,7 +47,7 @@ def test_a_trial_on_our_own_world_is_scored_from_the_tracked_poses(world: str, r
 
 def test_a_lab_trial_whose_robots_get_no_sensing_is_aborted_with_the_reason(ros_env_factory: Any,
                                                                            tmp_path: Path) -> None:
-    from flock_cli.graph import Graph
+    from flock_bringup.graph import Graph
     from trial_manager.client import TrialClient, TrialRejected
 
     path = str(FIXTURES / "gap12.yaml")

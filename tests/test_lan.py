@@ -1,4 +1,4 @@
-"""The emulated radio LAN (flock_cli.lan): namespaces, loss, link cuts, and the lab running over it.
+"""The emulated radio LAN (flock_testbeds.lan): namespaces, loss, link cuts, and the lab running over it.
 
 Needs root and ``ip netns`` (skipped otherwise); ``iptables`` is installed by scripts/setup.sh as root.
 Every test builds its own LAN and checks that nothing of it is left afterwards.
@@ -14,11 +14,11 @@ from typing import Callable, Iterator
 
 import pytest
 
-from flock_cli.lan.bench_lan import link_cut
-from flock_cli.lan.cleanup import leftovers
-from flock_cli.lan.control import DriverProcess, sensing_fractions
-from flock_cli.lan.graph import LanGraph, LanGraphConfig
-from flock_cli.lan.netns import WS, Lan, robot_host
+from flock_bench.lan import link_cut
+from flock_testbeds.lan.cleanup import leftovers
+from flock_testbeds.lan.control import DriverProcess, sensing_fractions
+from flock_testbeds.lan.graph import LanGraph, LanGraphConfig
+from flock_testbeds.lan.netns import WS, Lan, robot_host
 
 
 def _skip_reason() -> str:
@@ -74,11 +74,11 @@ def _wait_until(done: Callable[[], bool], timeout: float, what: str) -> None:
 def _probe(lan: Lan, host: str, port: int, count: int) -> tuple[subprocess.Popen, subprocess.Popen]:
     """Start a UDP echo on the workstation and a sender of ``count`` datagrams on ``host``."""
     python = sys.executable
-    echo = lan.run(WS, [python, "-m", "flock_cli.lan.probe", "echo", "--port", str(port), "--seconds", "20"],
+    echo = lan.run(WS, [python, "-m", "flock_testbeds.lan.probe", "echo", "--port", str(port), "--seconds", "20"],
                    stdout=subprocess.PIPE, text=True)
     _wait_until(lambda: f":{port} " in lan.exec(WS, "ss", "-H", "-n", "-l", "-u").stdout or echo.poll() is not None,
                 60.0, f"the echo side never bound UDP port {port}")
-    send = lan.run(host, [python, "-m", "flock_cli.lan.probe", "send", lan.ip(WS), "--port", str(port),
+    send = lan.run(host, [python, "-m", "flock_testbeds.lan.probe", "send", lan.ip(WS), "--port", str(port),
                           "--count", str(count), "--interval", "0.01"], stdout=subprocess.PIPE, text=True)
     return echo, send
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from flock_cli.studies import real_protocol as rp
+from flock_studies import real_protocol as rp
 from flocking_core.trial.task import F_DEFAULT_THETA
 
 TIMEOUT = 20.0  # s of simulated time per trial
@@ -25,7 +25,7 @@ TIMEOUT = 20.0  # s of simulated time per trial
 
 @pytest.fixture(scope="module")
 def client(ros_env_factory):
-    from flock_cli.graph import Graph, GraphConfig
+    from flock_bringup.graph import Graph, GraphConfig
     from trial_manager.client import TrialClient
 
     with ros_env_factory(67):

@@ -73,7 +73,7 @@ def _known_fields(got, reference):
 
 @pytest.mark.parametrize("backend", ["batch", "pybullet"])
 def test_graph_trials_unchanged(backend, ros_env_factory, tmp_path):
-    from flock_cli.graph import Graph, GraphConfig
+    from flock_bringup.graph import Graph, GraphConfig
     from flocking_core.ld.params import LDParams
     from trial_manager.client import TrialClient
 

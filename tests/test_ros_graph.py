@@ -53,7 +53,7 @@ def world_file(tmp_path_factory):
 
 
 def _start(config):
-    from flock_cli.graph import Graph
+    from flock_bringup.graph import Graph
     from trial_manager.client import TrialClient
 
     graph = Graph(config).start()
@@ -69,7 +69,7 @@ def _start(config):
 
 @pytest.fixture(scope="module")
 def graph(ros_env, world_file, tmp_path_factory):
-    from flock_cli.graph import GraphConfig
+    from flock_bringup.graph import GraphConfig
 
     record = tmp_path_factory.mktemp("bags")
     config = GraphConfig(world=world_file, record_dir=str(record), log_dir=str(record / "logs"), watchdog_timeout=3.0)
@@ -230,7 +230,7 @@ def _run_with_new_client(world_file):
 
 
 def test_killed_ld_node_is_stopped_by_watchdog(ros_env, world_file, tmp_path, monkeypatch):
-    from flock_cli.graph import GraphConfig
+    from flock_bringup.graph import GraphConfig
 
     # A domain of its own: the module's graph is still up.
     monkeypatch.setenv("ROS_DOMAIN_ID", str(1 + (int(os.environ["ROS_DOMAIN_ID"]) + 50) % 100))
@@ -266,7 +266,7 @@ def test_realtime_mode_runs_at_wall_clock_pace(ros_env, world_file, tmp_path, mo
 
     The robots drive and the trial is scored (paper-style flocking on a clock, as on the real robots).
     """
-    from flock_cli.graph import GraphConfig
+    from flock_bringup.graph import GraphConfig
 
     monkeypatch.setenv("ROS_DOMAIN_ID", str(1 + (int(os.environ["ROS_DOMAIN_ID"]) + 25) % 100))
     config = GraphConfig(world=world_file, log_dir=str(tmp_path / "logs"), mode="realtime", watchdog_timeout=1.0)

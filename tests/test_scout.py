@@ -4,7 +4,7 @@ In one ``Lan(robots=2)``: each robot host runs Debian's rosmaster (port 11311 at
 motor emulator (``swarm_sim/scout_emulator.py``, the firmware's axes, deadman and ToF limiter, here with an
 obstacle 5 cm ahead); the workstation namespace runs ``flock robot --id K --base scout --ros1-master
 http://<robot>:11311`` for both (robot 0 on ``cmd_vel``, robot 1 on ``cmd_vel_force``) and a sensing feeder
-(``flock_cli.lan.feeder``). Everything is awaited on the emulators' and the feeder's timestamped events
+(``flock_testbeds.lan.feeder``). Everything is awaited on the emulators' and the feeder's timestamped events
 (``time.monotonic()``, one clock for every namespace). Needs root, ``ip netns`` and Debian's ROS 1 (skipped
 with the reason otherwise; ``bash scripts/setup.sh`` as root installs it).
 
@@ -28,8 +28,8 @@ from typing import Any, Callable, Iterator
 import numpy as np
 import pytest
 
-from flock_cli.lan.netns import WS, Lan, robot_host, unavailable
-from flock_cli.lan.scout import Emulator, master_uri, ros1_unavailable, start_emulator, start_master
+from flock_testbeds.lan.netns import WS, Lan, robot_host, unavailable
+from flock_testbeds.lan.scout import Emulator, master_uri, ros1_unavailable, start_emulator, start_master
 
 SKIP = unavailable() or ros1_unavailable()
 needs_ros1_lan = pytest.mark.skipif(bool(SKIP), reason=SKIP or "runs")
@@ -148,7 +148,7 @@ def scouts(tmp_path: Path, ros_env_factory: Any) -> Iterator[dict[str, Any]]:
                                          "moorebot_scout", "--base", "scout", "--ros1-master",
                                          master_uri(lan.ip(robot_host(k))), "--scout-topic", TOPICS[k],
                                          "--max-sensing-age", str(MAX_SENSING_AGE)], stdout=log, stderr=log)
-        feeder = lan.run(WS, [sys.executable, "-m", "flock_cli.lan.feeder", "--robots", "0,1", "--rate", "5"],
+        feeder = lan.run(WS, [sys.executable, "-m", "flock_testbeds.lan.feeder", "--robots", "0,1", "--rate", "5"],
                          stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=open(tmp_path / "feeder.log", "wb"),
                          text=True, bufsize=1)
         yield {"lan": lan, "emulators": emulators, "robots": robots, "logs": logs, "feeder": feeder,

@@ -1,6 +1,6 @@
 """The whole Scout loop: emulated Scouts' motion moves the simulated floor, the camera and tracker sense it.
 
-In one emulated LAN (``flock_cli.lan.scout_lab``): per robot host a real ROS 1 master (Debian's rosmaster)
+In one emulated LAN (``flock_testbeds.lan.scout_lab``): per robot host a real ROS 1 master (Debian's rosmaster)
 and the Scout motor emulator; on the workstation what ``flock lab --sensing tracker`` runs (simulator in real
 time, synthetic overhead camera, tracker, trial manager), the floor link and one ``flock robot --base scout
 --ros1-master http://<robot host>:11311`` per robot. A trial run from the workstation's namespace must
@@ -19,9 +19,9 @@ from typing import Any
 
 import pytest
 
-from flock_cli.lan.cleanup import leftovers
-from flock_cli.lan.netns import Lan
-from flock_cli.lan.scout_lab import ScoutLab, ScoutLabConfig, run_trials, scout_lab_unavailable
+from flock_testbeds.lan.cleanup import leftovers
+from flock_testbeds.lan.netns import Lan
+from flock_testbeds.lan.scout_lab import ScoutLab, ScoutLabConfig, run_trials, scout_lab_unavailable
 
 ROBOTS = 3
 WORLD = str(Path(__file__).parent / "fixtures" / "tiny5.yaml")

@@ -1,6 +1,6 @@
 """Stray input on the graph's domain cannot revive, freeze or misreport a robot; lost robots are named.
 
-Real graphs (``flock_cli.graph.Graph``: simulator, trial manager and LD nodes as processes, Fast DDS
+Real graphs (``flock_bringup.graph.Graph``: simulator, trial manager and LD nodes as processes, Fast DDS
 on this host, a test-unique domain), driven by ``TrialClient`` and watched by a plain rclpy node that
 also plays the stray publisher (a second simulator, a replayed bag):
 - a failed robot stays failed when a sensing cycle 0 of another trial, or a replay of its own
@@ -166,7 +166,7 @@ def _run_in_thread(world: str, box: dict, under_way: threading.Event, at: float,
 
 
 def _start(config: Any) -> tuple[Any, Any]:
-    from flock_cli.graph import Graph
+    from flock_bringup.graph import Graph
     from trial_manager.client import TrialClient
 
     graph = Graph(config).start()
@@ -182,7 +182,7 @@ def _start(config: Any) -> tuple[Any, Any]:
 
 def test_stray_sensing_cannot_revive_a_failed_robot_nor_freeze_a_working_one(ros_env_factory: Any,
                                                                              tmp_path: Path) -> None:
-    from flock_cli.graph import GraphConfig
+    from flock_bringup.graph import GraphConfig
 
     with ros_env_factory(61):
         graph, client = _start(GraphConfig(world=TINY, record_dir=str(tmp_path), watchdog_timeout=3.0,
@@ -234,7 +234,7 @@ def test_stray_sensing_cannot_revive_a_failed_robot_nor_freeze_a_working_one(ros
 
 
 def test_a_robot_whose_ld_node_restarts_mid_trial_is_named_and_held(ros_env_factory: Any, tmp_path: Path) -> None:
-    from flock_cli.graph import GraphConfig
+    from flock_bringup.graph import GraphConfig
 
     config = GraphConfig(world=TINY, mode="realtime", watchdog_timeout=1.0, solo_robots=(3,),
                          log_dir=str(tmp_path / "logs"))
@@ -263,7 +263,7 @@ def test_a_robot_whose_ld_node_restarts_mid_trial_is_named_and_held(ros_env_fact
 
 def test_a_trial_whose_robots_never_answer_does_not_run(ros_env_factory: Any, tmp_path: Path) -> None:
     """A simulator offering no sensing deadline: LD nodes (requesting one) never match, so nobody answers."""
-    from flock_cli.graph import GraphConfig
+    from flock_bringup.graph import GraphConfig
     from trial_manager.client import TrialRejected
 
     config = GraphConfig(world=TINY, record_dir=str(tmp_path), watchdog_timeout=1.0, log_dir=str(tmp_path / "logs"),

@@ -1,6 +1,6 @@
 """Supervision of the graph's processes, and flock's children never outliving it.
 
-- the supervisor (flock_cli.supervisor) restarts a process that exits, with a doubling delay and one
+- the supervisor (flock_bringup.supervisor) restarts a process that exits, with a doubling delay and one
   line per restart on stderr, and gives up on one that keeps failing at start-up (status 2);
 - ``flock up`` (a subprocess) on SIGTERM stops every process it started within a few seconds; a
   trial manager killed under it is restarted, not the end of the graph;
@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from flock_cli.supervisor import RestartPolicy, Supervisor
+from flock_bringup.supervisor import RestartPolicy, Supervisor
 
 TINY = str(Path(__file__).parent / "fixtures" / "tiny5.yaml")
 FAST = RestartPolicy(first_delay=0.2, max_delay=0.8, reset_after=30.0, quick_s=5.0, max_quick_failures=3)

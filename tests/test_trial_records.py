@@ -1,6 +1,6 @@
 """Every trial that started leaves one line in ``results.jsonl``, with its status and reason, and a readable bag.
 
-Real graph (``flock_cli.graph.Graph``), DDS on this host, a test-unique domain:
+Real graph (``flock_bringup.graph.Graph``), DDS on this host, a test-unique domain:
 - a trial whose simulator is killed mid-trial is aborted with the reason, has its ``aborted`` line and a
   bag whose ``/trial/result`` carries the reason (read with the standard ``mcap`` reader);
 - a trial cancelled through the action (a plain rclpy ActionClient) has its ``cancelled`` line;
@@ -92,7 +92,7 @@ def _cancel_one(world: str, seed: int, at: float) -> tuple[int, Any]:
 def test_aborted_cancelled_and_finished_trials_each_leave_one_line(ros_env_factory: Any, tmp_path: Path) -> None:
     from action_msgs.msg import GoalStatus
 
-    from flock_cli.graph import Graph, GraphConfig
+    from flock_bringup.graph import Graph, GraphConfig
     from trial_manager.client import TrialClient, TrialRejected
 
     record = tmp_path / "record"

@@ -13,12 +13,12 @@ import sys
 from types import ModuleType
 from typing import Sequence
 
+from flock_bringup.signals import Terminated, install_termination_handlers
 from flock_cli.formatter import FORMATTER
-from flock_cli.signals import Terminated, install_termination_handlers
 
 # the command modules, in the order ``flock --help`` lists them
-COMMANDS = ("trial_cli", "bench", "optimize_cli", "graph_cli", "lab_cli", "tracker_cli", "robot_cli", "fleet_cli",
-            "containers.cli", "protocol_cli", "calibrate_cli", "markers_cli", "study_cli", "shm_cli")
+COMMANDS = ("trial_cli", "bench_cli", "optimize_cli", "graph_cli", "lab_cli", "tracker_cli", "robot_cli", "fleet_cli",
+            "containers_cli", "protocol_cli", "calibrate_cli", "markers_cli", "study_cli", "shm_cli")
 # Commands parsed on their own, without importing the others (numba, the engine): ``flock fleet stop`` is an
 # emergency stop and must reach the robots within half a second of the key press.
 FAST = {"fleet": "fleet_cli"}
@@ -54,7 +54,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``flock`` with ``argv`` (default: the process's); returns the exit status."""
     words = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(FAST.get(words[0], "") if words else "")
-    args = parser.parse_args(words)
+    args, rest = parser.parse_known_args(words)
+    if rest and not getattr(args, "pass_rest", False):  # only ``flock study NAME`` hands the rest on
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    args.rest = rest
     from flocking_ros.security import security_refusal
 
     refusal = security_refusal()

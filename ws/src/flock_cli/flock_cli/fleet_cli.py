@@ -18,7 +18,7 @@ the latest command for robots that start later, and refuses trials while the fle
 (``trial_manager.fleet_state``).
 Discovery as for ``flock robot``: ``--discovery-server HOST:PORT`` (a super client: it sees the whole
 graph) or ``--peers``; multicast otherwise. Reliable writers get a short heartbeat
-(``flock_cli.discovery.lossy_link_env``), so a command lost on a radio link is repaired at once.
+(``flock_bringup.discovery.lossy_link_env``), so a command lost on a radio link is repaired at once.
 """
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ import os
 import sys
 from typing import Any
 
-from flock_cli.discovery import WRITER_HEARTBEAT_S
+from flock_bringup.discovery import WRITER_HEARTBEAT_S
 from flock_cli.formatter import FORMATTER
 
 MANAGER_LINES = {True: "the trial manager keeps it for robots that start later",
@@ -101,7 +101,7 @@ def selected(args: argparse.Namespace) -> tuple[list[int] | None, list[int]]:
 
 def set_discovery(args: argparse.Namespace) -> None:
     """Set this process's discovery (and writer heartbeat) environment before rclpy starts."""
-    from flock_cli.discovery import check_discovery_range, client_env, lossy_link_env
+    from flock_bringup.discovery import check_discovery_range, client_env, lossy_link_env
 
     peers = [p for p in (args.peers or "").split(",") if p.strip()]
     env = client_env(server=args.discovery_server or "", peers=peers, super_client=True)

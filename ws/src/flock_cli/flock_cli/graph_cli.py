@@ -1,14 +1,14 @@
 """``flock up`` and ``flock run-trial``: the ROS 2 graph from the command line.
 
 - ``flock up --robots 10 --world obs1 --backend batch|pybullet`` starts the simulator, the trial
-  manager and the LD nodes (three processes, see ``flock_cli.graph``) and stays up, supervised (a process
+  manager and the LD nodes (three processes, see ``flock_bringup.graph``) and stays up, supervised (a process
   that exits is restarted), until Ctrl-C, SIGTERM or SIGHUP.
 - ``flock run-trial ...`` runs one trial through a running graph (found on the current
   ROS_DOMAIN_ID), or brings one up for the trial, prints the result and can draw it (``--plot``)
   from the poses recorded in its MCAP bag. A trial refused, or a graph that stops answering (the
   trial manager or the simulator gone: ``GraphLost`` after ``lost_after`` s), is one error line, status 1.
 
-``flock bench ros`` (a trial through a fresh graph, timed) lives in ``flock_cli.bench``.
+``flock bench ros`` (a trial through a fresh graph, timed) lives in ``flock_bench.bench``.
 """
 from __future__ import annotations
 
@@ -22,13 +22,14 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
-from flock_cli.options import FORMATTER, add_graph_options, add_ld_options, check_world, graph_config, load_trial_params
-from flock_cli.signals import Terminated
+from flock_bringup.graph_options import add_graph_options, check_world, graph_config
+from flock_bringup.signals import Terminated
+from flock_cli.options import FORMATTER, add_ld_options, load_trial_params
 from flocking_core.trial.task import F_DEFAULT_THETA
 
 if TYPE_CHECKING:
-    from flock_cli.graph import Graph
-    from flock_cli.supervisor import Supervisor
+    from flock_bringup.graph import Graph
+    from flock_bringup.supervisor import Supervisor
     from flocking_core.ld.params import LDParams
     from trial_manager.client import TrialOutcome
 
@@ -62,7 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def cmd_up(args: argparse.Namespace) -> int:
     """Run ``flock up``: bring the graph up, supervise it until Ctrl-C/SIGTERM; 1 if a process is given up."""
-    from flock_cli.graph import Graph
+    from flock_bringup.graph import Graph
     from trial_manager.client import TrialClient
 
     check_world(args.world)
@@ -132,7 +133,7 @@ def cmd_run_trial(args: argparse.Namespace) -> int:
 
 def _run_trial(args: argparse.Namespace, params: LDParams | None) -> tuple[TrialOutcome, bool]:
     """Run the trial; the outcome and whether a graph was brought up (and stopped again) for it."""
-    from flock_cli.graph import Graph
+    from flock_bringup.graph import Graph
     from trial_manager.client import TrialClient
 
     graph = None

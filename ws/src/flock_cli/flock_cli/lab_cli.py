@@ -1,6 +1,6 @@
 """``flock lab``: the workstation of a lab whose LD nodes run on the robots (``flock robot --id K``).
 
-It runs, supervised (a process that exits is restarted, ``flock_cli.supervisor``), until Ctrl-C,
+It runs, supervised (a process that exits is restarted, ``flock_bringup.supervisor``), until Ctrl-C,
 SIGTERM or SIGHUP:
   1. ``discovery_server``  a Fast DDS discovery server (``--discovery server``, the default) on
                           ``--listen``:``--port`` (UDP, 0.0.0.0:11811 by default);
@@ -27,7 +27,7 @@ import socket
 import sys
 from typing import TYPE_CHECKING
 
-from flock_cli.discovery import (
+from flock_bringup.discovery import (
     DEFAULT_PORT,
     DISCOVERY_MODES,
     WRITER_HEARTBEAT_S,
@@ -35,14 +35,15 @@ from flock_cli.discovery import (
     client_env,
     lossy_link_env,
 )
+from flock_bringup.graph_options import add_graph_options, check_world, graph_config
+from flock_bringup.signals import Terminated
 from flock_cli.graph_cli import supervise
-from flock_cli.options import FORMATTER, add_graph_options, check_world, graph_config
-from flock_cli.signals import Terminated
+from flock_cli.options import FORMATTER
 from flocking_ros.sensing_mode import Sensing
 
 if TYPE_CHECKING:
-    from flock_cli.graph import Graph
-    from flock_cli.supervisor import Supervisor
+    from flock_bringup.graph import Graph
+    from flock_bringup.supervisor import Supervisor
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -147,7 +148,7 @@ def advertised_host(args: argparse.Namespace) -> str:
 
 def cmd_lab(args: argparse.Namespace) -> int:
     """Run ``flock lab``: bring the workstation up, print the robots' command, supervise until interrupted."""
-    from flock_cli.graph import Graph
+    from flock_bringup.graph import Graph
 
     check_world(args.world)
     if not 0.1 <= args.time_scale <= 20.0:

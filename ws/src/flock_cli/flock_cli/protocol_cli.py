@@ -9,7 +9,8 @@ import time
 from types import FrameType
 from typing import NoReturn
 
-from flock_cli.options import FORMATTER, check_world, load_ld_params
+from flock_bringup.graph_options import check_world
+from flock_cli.options import FORMATTER, load_ld_params
 from flocking_core.trial.task import F_DEFAULT_THETA
 from flocking_ros.sensing_mode import SENSING_MODES, Sensing
 
@@ -47,7 +48,7 @@ def _terminate(signum: int, frame: FrameType | None) -> NoReturn:
 
 def cmd_real_protocol(args: argparse.Namespace) -> int:
     """Run ``flock real-protocol``: the trials not done yet, then print and draw the analysis."""
-    from flock_cli.studies import real_protocol as rp
+    from flock_studies import real_protocol as rp
     from trial_manager.client import TrialRejected
 
     params = load_ld_params(args.params)

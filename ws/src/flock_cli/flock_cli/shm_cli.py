@@ -2,7 +2,7 @@
 
 The rule and its safety (a name some living process holds a lock on is never touched) are
 ``flocking_ros.shm``'s; every ``flock`` command that starts a graph runs the same cleaning first
-(``flock_cli.graph.Graph.start``).
+(``flock_bringup.graph.Graph.start``).
 """
 from __future__ import annotations
 

@@ -1,18 +1,25 @@
-"""``flock study findings``: the paper's Section IV-A findings tested on stored runs (issue 14).
+"""``flock study NAME``: every study's front door (the findings of the paper, fidelity, the graph at scale).
 
-Reads a results store of the paper experiment (``flock optimize``), tests every finding for each
-requested number of runs per condition, compares the trap-escape race with the paper's method on
-the same seeds, summarises the cost profiles of the modelling variants, and writes
-``OUT/findings.md`` (tables), ``OUT/findings.json`` (the figures behind them) and PNG figures.
+``findings`` is parsed here; every other study keeps its options in its own module (``flock_studies.NAME``),
+the way ros2cli's verbs do, and gets the rest of the command line: ``flock study fidelity --help``.
 """
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
-from typing import Any, Sequence
+import importlib
+from typing import Any
 
 from flock_cli.options import FORMATTER
+
+# study name -> (module of flock_studies with main(argv), summary)
+STUDIES: dict[str, tuple[str, str]] = {
+    "fidelity": ("fidelity", "batch engine against pybullet: cost distributions and trajectories (docs/FIDELITY.md)"),
+    "lab-fidelity": ("lab_fidelity", "the ROS lab (tracker sensing) against the batch engine (docs/FIDELITY.md)"),
+    "graph-scale": ("graph_scale", "the ROS graph at scale: robots over LD processes (docs/ros_graph.md)"),
+    "findings-profiles": ("findings_profiles", "cost profiles of the modelling variants (rows for findings)"),
+    "findings-races": ("findings_races", "the eta-rule readings at the race level (rows for findings)"),
+    "findings-replay": ("findings_replay", "replay a stored run's final sets on fresh seeds"),
+}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Test each finding of the paper's Section IV-A on a results store of the paper experiment "
         "for each --runs count (pointwise one-way ANOVA p < .01 with > 1 significant point, 95 %% CIs, power), "
         "compare the trap-escape race with the paper's method on the same seeds, and summarise the modelling "
-        "variants' cost profiles (python -m flock_cli.studies.findings_profiles). See docs/FINDINGS.md.")
+        "variants' cost profiles (flock study findings-profiles). See docs/FINDINGS.md.")
     p.add_argument("--db", required=True, help="results store of the paper experiment (e.g. 30 runs)")
     p.add_argument("--experiment", default="findings30", help="experiment name in --db")
     p.add_argument("--runs", type=int, nargs="+", default=[10, 30], metavar="N", help="runs per condition to test")
@@ -39,110 +46,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a variant experiment's store (e.g. eta_rule: intent) whose Obs2 findings are tested too")
     p.add_argument("--out", default="docs/findings", help="output folder")
     p.set_defaults(func=cmd_findings)
-
-
-def _findings(db: str, experiment: str, runs: Sequence[int], out: Path, data: dict[str, Any]) -> list[str]:
-    """Return the Markdown of the findings per run count; figures of the N and P curves."""
-    from flock_cli.studies.findings import judge_findings, load_runs
-    from flock_cli.studies.findings_figures import fig_curves
-    from flock_cli.studies.findings_report import curve_lines, verdict_lines
-    from flocking_core.ld.params import DEFAULT_GRIDS
-
-    grids = {k: tuple(v) for k, v in DEFAULT_GRIDS.items()}
-    lines: list[str] = []
-    groups = {}
-    for n in runs:
-        got = load_runs(db, experiment, n)
-        groups[f"runs 0-{n - 1}"] = got
-        res = judge_findings(got, grids)
-        data[f"runs_{n}"] = res
-        counts = ", ".join(f"{c} {k}" for c, k in res["runs_per_condition"].items())
-        lines += [f"### Up to {n} runs per condition ({counts})", ""] + verdict_lines(res)
-        lines += ["Frequency-curve tests per parameter:", ""] + curve_lines(res)
-    fig_curves(groups, "P", grids["P"], ("Obs2NF", "Obs2F"), out / "findings_P_obs2.png")
-    fig_curves(groups, "N", grids["N"], ("Obs1NF", "Obs1F", "Obs2NF", "Obs2F"), out / "findings_N.png")
-    return lines
-
-
-def _escape(db: str, experiment: str, escape_db: str, escape_experiment: str, out: Path,
-            data: dict[str, Any]) -> list[str]:
-    """Return the Markdown comparing the escape race with the paper's method; its figure."""
-    from flock_cli.studies.findings import load_runs
-    from flock_cli.studies.findings_escape import compare_escape, escape_lines
-    from flock_cli.studies.findings_figures import fig_escape
-
-    paper, esc = load_runs(db, experiment, 1000), load_runs(escape_db, escape_experiment, 1000)
-    lines: list[str] = []
-    for cond in ("Obs2F", "Obs1NF", "Obs2NF", "Obs1F"):
-        if cond in paper and cond in esc:
-            cmp = compare_escape(paper[cond], esc[cond])
-            data[f"escape_{cond}"] = cmp
-            lines += escape_lines(cmp, cond)
-            if cond == "Obs2F":
-                fig_escape(cmp, out / "findings_escape_obs2f.png")
-    return lines
-
-
-def _profiles(path: str, out: Path, data: dict[str, Any]) -> list[str]:
-    """Return the Markdown of the profile study; its figures."""
-    from flock_cli.studies.findings_figures import fig_profiles
-    from flock_cli.studies.findings_report import profile_table
-    from flocking_core.ld.params import DEFAULT_GRIDS
-
-    rows = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
-    labels = sorted({r["label"] for r in rows})
-    data["profile_labels"] = labels
-    pairs = [("P obs2 NF", "P obs2 F"), ("P obs2 NF", "P obs2 F x4"), ("P deep NF", "P deep F"),
-             ("P near NF", "P near F"), ("P dither NF", "P dither F"), ("N obs1 NF", "N obs2 NF"),
-             ("N obs1 F", "N obs2 F"), ("P obs2 NF", "P deep NF"), ("P obs2 NF", "P near NF")]
-    grids = {k: tuple(v) for k, v in DEFAULT_GRIDS.items()}
-    fig_profiles(rows, [x for x in labels if x.startswith("P")], grids["P"], out / "findings_profiles_P.png")
-    fig_profiles(rows, [x for x in labels if x.startswith("N")], grids["N"], out / "findings_profiles_N.png")
-    return profile_table(rows, pairs, grids)
-
-
-def _variant(db: str, experiment: str, data: dict[str, Any]) -> list[str]:
-    """Return the Markdown of the Obs2 findings in a variant experiment."""
-    from flock_cli.studies.findings import judge_obs2, load_runs
-    from flocking_core.ld.params import DEFAULT_GRIDS
-    from flocking_core.optimize.analysis import fmt
-
-    res = judge_obs2(load_runs(db, experiment, 1000), {k: tuple(v) for k, v in DEFAULT_GRIDS.items()})
-    data[f"variant_{experiment}"] = res
-    o, pc, mp = res["order"], res["p_curves"], res["mean_p"]
-    return [f"## Variant experiment {experiment} (Obs2 only)", "",
-            f"Runs: {res['runs']}; optimisation trials per run: " + ", ".join(f"{c} {fmt(v, 5)}" for c, v in
-                                                                         res["trials"].items()) +
-            f"; races at the cap: {res['cap_hits']}.",
-            f"Obs2NF - Obs2F settled performance: {fmt(o['diff'], 3)} [{fmt(o['ci'][0], 3)}, {fmt(o['ci'][1], 3)}], "
-            f"p={o['p']:.2g}. Trapped runs: " + ", ".join(f"{c}: {v['trapped_runs'] or 'none'}" for c, v in
-                                                          res["trapped"]["per_condition"].items()) + ".",
-            f"P curves Obs2NF vs Obs2F: significant points {pc['significant']}; mean chosen P F - NF "
-            f"{fmt(mp['diff'], 3)} [{fmt(mp['ci'][0], 3)}, {fmt(mp['ci'][1], 3)}], p={mp['p']:.2g}; "
-            f"failures raise P: {'held' if res['failures_raise_p'] else 'not held'}.", ""]
+    for name, (module, summary) in STUDIES.items():
+        study = studies.add_parser(name, help=summary, add_help=False)  # its own parser lists its options
+        study.set_defaults(func=cmd_study, study_module=module, pass_rest=True)
 
 
 def cmd_findings(args: argparse.Namespace) -> int:
     """Run ``flock study findings``."""
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    data: dict[str, Any] = {}
-    lines = ["## Findings (generated by flock study findings)", ""]
-    lines += _findings(args.db, args.experiment, args.runs, out, data)
-    if args.escape_db:
-        lines += ["## Trap-escape race against the paper's method", ""]
-        lines += _escape(args.db, args.experiment, args.escape_db, args.escape_experiment, out, data)
-    if args.profiles and Path(args.profiles).exists():
-        lines += ["## Cost profiles of the modelling variants", ""] + _profiles(args.profiles, out, data)
-    if args.races and Path(args.races).exists():
-        from flock_cli.studies.findings_report import race_table
+    from flock_studies.findings_study import write_findings
 
-        rows = json.loads(Path(args.races).read_text())
-        data["races"] = rows
-        lines += ["## The eta-rule readings at the race level (P at the Obs2NF final sets)", ""] + race_table(rows)
-    if args.variant:
-        lines += _variant(args.variant[0], args.variant[1], data)
-    (out / "findings.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    (out / "findings.json").write_text(json.dumps(data, indent=1, default=float) + "\n", encoding="utf-8")
-    print(f"wrote {out / 'findings.md'}, {out / 'findings.json'} and figures")
-    return 0
+    return write_findings(args)
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    """Run ``flock study NAME ARGS...``: the study module's ``main`` with the rest of the command line."""
+    module: Any = importlib.import_module(f"flock_studies.{args.study_module}")
+    return int(module.main(args.rest) or 0)

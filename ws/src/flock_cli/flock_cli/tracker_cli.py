@@ -14,9 +14,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from flock_bringup.graph_options import check_world
+from flock_bringup.signals import Terminated
 from flock_cli.lab_cli import add_tracker_options, supervise_with_tracker, tracker_settings
-from flock_cli.options import FORMATTER, check_world
-from flock_cli.signals import Terminated
+from flock_cli.options import FORMATTER
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -99,9 +100,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Run ``flock tracker run``: the tracker (and the live view) until Ctrl-C; 1 if a process keeps failing."""
     import os
 
-    from flock_cli.graph_config import GraphConfig
-    from flock_cli.lab_graph import lab_commands
-    from flock_cli.supervisor import Supervisor
+    from flock_bringup.graph_config import GraphConfig
+    from flock_bringup.lab_graph import lab_commands
+    from flock_bringup.supervisor import Supervisor
     from flocking_core.world.layout import load_world
 
     check_world(args.world)

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import pytest
 
+from flock_bringup.graph import graph_commands
+from flock_bringup.graph_config import GraphConfig
+from flock_bringup.graph_options import graph_config
 from flock_cli.cli import build_parser, main
-from flock_cli.graph import graph_commands
 from flock_cli.graph_cli import goal_world
-from flock_cli.graph_config import GraphConfig
-from flock_cli.options import graph_config
 
 TINY = Path(__file__).resolve().parents[4] / "tests" / "fixtures" / "tiny5.yaml"
 

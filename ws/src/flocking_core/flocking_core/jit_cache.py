@@ -4,7 +4,7 @@ numba keys a cached kernel on its own source file only: when a helper it inlines
 module changes, the stale machine code would be loaded. Every kernel module of the project is
 listed here; the cache lives in a folder named after a hash of all of them, so any change to any
 kernel source starts a fresh cache. Call ``configure()`` before a kernel module is imported (each
-package's ``__init__`` does). ``scripts/warm.sh`` fills that folder at setup (``flock_cli.warm``) and stamps it
+package's ``__init__`` does). ``scripts/warm.sh`` fills that folder at setup (``flock_bringup.warm``) and stamps it
 (``WARM_STAMP``, ``warm_key``); this file imports nothing of the project, so the script can load it alone.
 """
 from __future__ import annotations

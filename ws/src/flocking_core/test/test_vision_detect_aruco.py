@@ -48,7 +48,7 @@ def scene(name: str, config: RenderConfig | None = None) -> tuple[Renderer, Cali
 
 @pytest.mark.parametrize("name", list(CONDITIONS))
 def test_every_visible_tag_found_with_its_id_within_the_targets(name: str) -> None:
-    from flock_cli.bench_markers import occluded
+    from flock_bench.markers import occluded
 
     renderer, calibration = scene(name)
     height = renderer.config.marker_height

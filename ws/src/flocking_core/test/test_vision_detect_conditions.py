@@ -46,7 +46,7 @@ def test_every_visible_robot_within_the_targets(name: str) -> None:
     camera = condition.camera.camera(world.arena_side)
     renderer = Renderer(world, robot, camera, condition.render_config("position", seed=5))
     detect = make_detector("position", Calibration.from_camera(camera))
-    from flock_cli.bench_markers import occluded
+    from flock_bench.markers import occluded
 
     crossing = [f for f in range(30, 400, 5) if occluded(renderer, POSES, f).any()]
     frames = (crossing[len(crossing) // 2], crossing[len(crossing) // 2] + 1) if crossing else (150, 151)

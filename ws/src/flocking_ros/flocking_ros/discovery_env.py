@@ -5,7 +5,7 @@ A participant finds the others through the standard environment variables: ``ROS
 graph: the workstation's tools and the trial manager), ``ROS_STATIC_PEERS`` ("HOST;HOST", unicast
 discovery) and ``ROS_AUTOMATIC_DISCOVERY_RANGE``. On a lossy link the reliable writers also need a short
 heartbeat (``lossy_link_env``). The robot side (``ld_flocking.robot_main``) and the workstation's
-``flock_cli.discovery`` (which adds the discovery server itself) both use this module.
+``flock_bringup.discovery`` (which adds the discovery server itself) both use this module.
 """
 from __future__ import annotations
 

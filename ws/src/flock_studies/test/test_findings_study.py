@@ -1,0 +1,142 @@
+"""The findings study (issue 14): power against known values, the paper's curve test, verdicts, replay."""
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from flock_studies.findings import ORDER, judge_findings, judge_obs2
+from flock_studies.findings_escape import compare_escape
+from flock_studies.findings_stats import (
+    anova_power,
+    at_least_power,
+    cohens_f,
+    curve_pair_test,
+    mean_ci,
+    min_detectable_f,
+    welch_ci,
+)
+from flocking_core.ld.params import DEFAULT_GRIDS
+
+GRIDS = {k: tuple(v) for k, v in DEFAULT_GRIDS.items()}
+
+
+def test_power_matches_known_values():
+    # two groups of 10, Cohen's d = 1 (f = 0.5), alpha .05: 0.5620 (the two-sample t test's power)
+    assert anova_power(0.5, 2, 10, 0.05) == pytest.approx(0.5620, abs=1e-4)
+    # Cohen's table: k = 4, f = 0.25, alpha .05 needs n = 45 per group for power 0.80
+    assert anova_power(0.25, 4, 45, 0.05) == pytest.approx(0.80, abs=0.01)
+    assert anova_power(0.0, 2, 10, 0.01) == pytest.approx(0.01)
+    f = min_detectable_f(2, 10, 0.01)
+    assert anova_power(f, 2, 10, 0.01) == pytest.approx(0.8, abs=1e-6)
+    assert min_detectable_f(2, 30, 0.01) < f
+
+
+def test_intervals_effects_and_the_criterion_power():
+    a, b = np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.0, 1.0, 2.0, 3.0])
+    d, lo, hi = welch_ci(a, b)
+    assert d == 1.0 and lo < 1.0 < hi and math.isclose(1.0 - lo, hi - 1.0)
+    assert mean_ci(np.array([2.0, 2.0])) == (2.0, 2.0, 2.0)
+    assert cohens_f([a, b]) == pytest.approx(math.sqrt(2.0 / 10.0))  # SS_between 2, SS_within 10
+    assert at_least_power([0.5, 0.5]) == pytest.approx(0.25)
+    assert at_least_power([1.0, 1.0, 0.0]) == pytest.approx(1.0)
+    assert at_least_power([0.5, 0.5, 0.5], m=1) == pytest.approx(0.875)
+
+
+def test_curve_pair_test_needs_more_than_one_significant_point():
+    rng = np.random.default_rng(1)
+    base = rng.dirichlet(np.ones(4), size=10)
+    shifted = base.copy()
+    shifted[:, 0] += 0.6
+    shifted[:, 1] -= 0.6
+    one = curve_pair_test(base, base + rng.normal(0, 0.01, base.shape), [1, 2, 3, 4])
+    two = curve_pair_test(base, shifted, [1, 2, 3, 4])
+    assert not one["differ"] and two["differ"] and set(two["significant"]) == {1, 2}
+    assert two["power_n"] > 0.99 and one["mdd_80"] > 0
+
+
+def fake_run(cond: str, run: int, cost: float, n_index: int, rng: np.random.Generator) -> dict[str, Any]:
+    """Return a run summary of 10 cycles choosing N at ``n_index`` and costing about ``cost``."""
+    cycles = []
+    for c in range(11):
+        idx = {k: int(rng.integers(len(v))) for k, v in GRIDS.items()}
+        idx["N"] = n_index
+        mean_c = cost * (2.0 if c == 0 else 1.0) + 0.01 * rng.standard_normal()
+        cycles.append({"cycle": c, "indices": idx, "eval": {"mean_C": mean_c, "completed": 1.0}})
+    return {"condition": cond, "run": run, "cycles": cycles, "trials_used": 1000, "cap_hits": 0, "done": True}
+
+
+def fake_runs(trap: bool = False) -> dict[str, list[dict[str, Any]]]:
+    rng = np.random.default_rng(2)
+    cost = dict(zip(ORDER, (3.8, 4.0, 4.9, 5.7)))
+    n_of = {"Obs1NF": 7, "Obs1F": 7, "Obs2NF": 2, "Obs2F": 2}
+    runs = {c: [fake_run(c, r, cost[c], n_of[c] + (r % 2), rng) for r in range(10)] for c in ORDER}
+    if trap:
+        runs["Obs2F"][0] = fake_run("Obs2F", 0, 21.3, 2, rng)
+    return runs
+
+
+def test_verdicts_on_synthetic_runs():
+    res = judge_findings(fake_runs(), GRIDS)
+    assert res["order"]["held"] and res["order"]["all_significant"]
+    assert res["convergence"]["held"]
+    assert res["not_trapped"]["held"]
+    assert res["obs2_smaller_n"]["held"]
+    assert "N" in res["obs1_vs_obs2_curves"]["differ_in_both_pairs"]
+    json.dumps(res, default=float)
+    trapped = judge_findings(fake_runs(trap=True), GRIDS)
+    assert not trapped["not_trapped"]["held"]
+    assert trapped["not_trapped"]["per_condition"]["Obs2F"]["trapped_runs"] == [0]
+    obs2 = judge_obs2(fake_runs(trap=True), GRIDS)
+    assert obs2["trapped"]["per_condition"]["Obs2F"]["trapped_runs"] == [0] and obs2["order"]["diff"] > 0
+    assert not obs2["failures_raise_p"]
+
+
+def test_escape_comparison_is_paired_by_run():
+    rng = np.random.default_rng(3)
+    paper = [fake_run("Obs2F", r, 6.0, 3, rng) for r in range(4)]
+    paper[0]["cycles"][-1]["eval"] = {"mean_C": 21.3, "completed": 0.0}
+    escape = [dict(r) for r in paper]
+    escape[0] = {**fake_run("Obs2F", 0, 6.0, 3, rng), "escapes": [{"cycle": 1}], "trials_used": 1090}
+    cmp = compare_escape(paper, escape)
+    assert cmp["paper"]["trapped"] == 1 and cmp["escape"]["trapped"] == 0
+    assert cmp["escape"]["runs_escaping"] == 1 and cmp["identical_runs"] == 3
+    assert cmp["escape"]["trials_total"] == cmp["paper"]["trials_total"] + 90
+
+
+def test_a_variant_store_replays_the_paper_methods_trials(tmp_path):
+    test_dir = Path(__file__).resolve().parents[2] / "flocking_core" / "test"
+    sys.path.insert(0, str(test_dir))
+    import test_optimize_synthetic as synth  # type: ignore[import-not-found]
+
+    from flock_studies.findings import load_runs
+    from flock_studies.findings_replay import seed_store
+    from flocking_core.optimize.backends import InlineBackend
+    from flocking_core.optimize.experiment_file import load_experiment
+    from flocking_core.optimize.runner import run_experiment
+
+    data: dict[str, Any] = {"name": "syn", "seed": 3, "runs": 1, "timeout": 600.0,
+            "optimizer": {"cycles": 2, "epsilon": 3, "max_iterations": 8, "eval_trials": 3},
+            "conditions": [{"name": "Obs1NF", "world": "obs1", "theta": 0.0}],
+            "grids": {"V": [0.1, 0.2], "N": [0, 4], "C": [0.5, 1.0], "M": [1.0, 2.5], "K0": [0.03, 0.11],
+                      "K1": [0.5, 2.0], "K2": [0.0, 1.0], "P": [0.5, 1.5]}}
+    (tmp_path / "syn.yaml").write_text(yaml.safe_dump(data))
+    (tmp_path / "esc.yaml").write_text(yaml.safe_dump({**data, "name": "esc",
+                                                       "optimizer": {**data["optimizer"], "escape": "restart"}}))
+    run_experiment(load_experiment(tmp_path / "syn.yaml"), str(tmp_path / "a.sqlite"), InlineBackend(synth.evaluate))
+    copied = seed_store(str(tmp_path / "a.sqlite"), "syn", str(tmp_path / "esc.yaml"), str(tmp_path / "b.sqlite"),
+                        ["Obs1NF"])
+    assert copied > 0
+
+    def refuse(world, specs):
+        raise AssertionError("a replayed trial was simulated again")
+
+    runner = run_experiment(load_experiment(tmp_path / "esc.yaml"), str(tmp_path / "b.sqlite"), InlineBackend(refuse))
+    assert runner.stats.evaluated == 0
+    a = load_runs(str(tmp_path / "a.sqlite"), "syn", 1)["Obs1NF"][0]
+    b = load_runs(str(tmp_path / "b.sqlite"), "esc", 1)["Obs1NF"][0]
+    assert b.pop("escapes") == [] and a["cycles"] == b["cycles"]

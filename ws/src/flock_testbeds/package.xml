@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>flock_testbeds</name>
+  <version>0.2.0</version>
+  <description>Testbeds that stand in for a lab's network: the swarm in containers (compose files, the image's roles) and the emulated radio LAN (network namespaces, packet loss, link cuts, emulated Moorebot Scouts).</description>
+  <maintainer email="maintainers@ld-flocking.org">LD Flocking Maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>flock_bringup</exec_depend>
+  <exec_depend>flocking_core</exec_depend>
+  <exec_depend>flocking_ros</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
