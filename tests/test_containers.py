@@ -16,7 +16,7 @@ import pytest
 
 from flock_bench.containers import Swarm, kill_check, stop_check
 from flock_testbeds.containers import docker_cli
-from flock_testbeds.containers.compose import DEFAULT_IMAGE, SwarmSpec
+from flock_testbeds.containers.compose import DEFAULT_IMAGE, SwarmSpec, swarm_graph
 
 ROBOTS = 4
 IMAGE = os.environ.get("FLOCK_TEST_IMAGE", DEFAULT_IMAGE)
@@ -42,7 +42,8 @@ pytestmark = pytest.mark.skipif(bool(_skip_reason()), reason=_skip_reason() or "
 def swarm() -> Iterator[Swarm]:
     """Yield a 4-robot obs1 swarm (batch physics, lockstep) on subnet 172.28.<pid>.0/24; remove it afterwards."""
     subnet = f"172.28.{100 + os.getpid() % 100}.0/24"
-    spec = SwarmSpec(robots=ROBOTS, world="obs1", backend="batch", mode="lockstep", subnet=subnet, image=IMAGE)
+    graph = swarm_graph(robots=ROBOTS, world="obs1", backend="batch", mode="lockstep")
+    spec = SwarmSpec(graph=graph, subnet=subnet, image=IMAGE)
     running = Swarm(spec, f"flocktest{os.getpid()}")
     try:
         running.compose("up", "-d", timeout=600)

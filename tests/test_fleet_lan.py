@@ -31,7 +31,7 @@ import pytest
 from flock_bringup.discovery import lossy_link_env
 from flock_testbeds.lan.cleanup import leftovers
 from flock_testbeds.lan.control import DriverError, DriverProcess
-from flock_testbeds.lan.graph import LanGraph, LanGraphConfig
+from flock_testbeds.lan.graph import LanGraph, lan_graph
 from flock_testbeds.lan.netns import WS, Lan, robot_host, unavailable
 
 ROBOTS = 3
@@ -197,7 +197,7 @@ def _summary(label: str, runs: list[dict[str, Any]]) -> dict[str, float]:
 
 def test_fleet_stop_halts_every_robot_over_a_lossy_lan(lan: Lan, ros_env_factory) -> None:
     with ros_env_factory(56):
-        graph = LanGraph(lan, LanGraphConfig(robots=ROBOTS, world="obs1", time_scale=2.0))
+        graph = LanGraph(lan, lan_graph(robots=ROBOTS, world="obs1", time_scale=2.0))
         with graph, DriverProcess(graph) as driver:
             driver.ready(timeout=90.0)
             warm = WarmFleet(lan, graph)

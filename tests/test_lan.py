@@ -17,7 +17,7 @@ import pytest
 from flock_bench.lan import link_cut
 from flock_testbeds.lan.cleanup import leftovers
 from flock_testbeds.lan.control import DriverProcess, sensing_fractions
-from flock_testbeds.lan.graph import LanGraph, LanGraphConfig
+from flock_testbeds.lan.graph import LanGraph, lan_graph
 from flock_testbeds.lan.netns import WS, Lan, robot_host
 
 
@@ -125,7 +125,7 @@ def test_lossy_realtime_trial_and_link_cut(lan_factory, ros_env_factory) -> None
     robots = 3
     with ros_env_factory(17):
         lan = lan_factory(robots)
-        graph = LanGraph(lan, LanGraphConfig(robots=robots, world="obs1", time_scale=2.0))
+        graph = LanGraph(lan, lan_graph(robots=robots, world="obs1", time_scale=2.0))
         with graph, DriverProcess(graph) as driver:
             driver.ready(timeout=90.0)
             for k in range(robots):

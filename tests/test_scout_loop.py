@@ -21,7 +21,7 @@ import pytest
 
 from flock_testbeds.lan.cleanup import leftovers
 from flock_testbeds.lan.netns import Lan
-from flock_testbeds.lan.scout_lab import ScoutLab, ScoutLabConfig, run_trials, scout_lab_unavailable
+from flock_testbeds.lan.scout_lab import ScoutLab, ScoutSetup, run_trials, scout_lab_graph, scout_lab_unavailable
 
 ROBOTS = 3
 WORLD = str(Path(__file__).parent / "fixtures" / "tiny5.yaml")
@@ -36,8 +36,8 @@ pytestmark = pytest.mark.skipif(bool(REASON), reason=REASON or "runs")
 
 def _trial(lan: Lan, base: str, logs: Path) -> dict[str, Any]:
     """Run the seeded trial through a fresh testbed with ``base`` on ``lan``; return the driver's trial event."""
-    config = ScoutLabConfig(robots=ROBOTS, world=WORLD, base=base, time_scale=TIME_SCALE, log_dir=str(logs / base))
-    return run_trials(ScoutLab(lan, config), [SEED], ready_timeout=90.0, wall_timeout=90.0)[0]
+    config = scout_lab_graph(base, robots=ROBOTS, world=WORLD, time_scale=TIME_SCALE, log_dir=str(logs / base))
+    return run_trials(ScoutLab(lan, config, ScoutSetup(base)), [SEED], ready_timeout=90.0, wall_timeout=90.0)[0]
 
 
 def test_emulated_scouts_complete_a_lab_trial_within_tolerance_of_wheels(ros_env_factory: Any,

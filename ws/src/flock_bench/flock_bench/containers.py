@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from flock_testbeds.containers import docker_cli
-from flock_testbeds.containers.compose import DEFAULT_IMAGE, SwarmSpec, write_compose
+from flock_testbeds.containers.compose import DEFAULT_IMAGE, SwarmSpec, swarm_graph, write_compose
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -133,15 +133,15 @@ def reference_costs(spec: SwarmSpec, seed: int, theta: float) -> dict[str, float
     from flocking_core.trial.spec import TrialSpec
     from trial_manager.client import TrialClient
 
-    engine = BatchEngine(spec.world)
+    engine = BatchEngine(spec.graph.world)
     batch = engine.run([TrialSpec(params=LDParams.default(), theta=theta, seed=seed)])[0]
     saved = {key: os.environ.get(key) for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
     os.environ.update(ROS_DOMAIN_ID=str(1 + (os.getpid() + 88) % 100), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     try:
-        with Graph(GraphConfig(robots=spec.robots, world=spec.world, backend="batch", mode="lockstep")), \
+        with Graph(GraphConfig(robots=spec.graph.robots, world=spec.graph.world, backend="batch", mode="lockstep")), \
                 TrialClient(timeout=60.0) as client:
             client.wait_ready(timeout=120.0)
-            graph = client.run_trial(world=spec.world, theta=theta, seed=seed)
+            graph = client.run_trial(world=spec.graph.world, theta=theta, seed=seed)
     finally:
         for key, value in saved.items():
             os.environ.pop(key, None) if value is None else os.environ.__setitem__(key, value)
@@ -161,7 +161,7 @@ def kill_check(swarm: Swarm, robot: int, seed: int, theta: float) -> dict[str, A
     """Kill a robot's node mid-trial; return what the trial said and how the container came back."""
     service = f"robot_{robot}"
     box: dict[str, Any] = {}
-    work = threading.Thread(target=lambda: box.update(swarm.probe("trial", "--world", swarm.spec.world, "--seed",
+    work = threading.Thread(target=lambda: box.update(swarm.probe("trial", "--world", swarm.spec.graph.world, "--seed",
                                                                   str(seed), "--theta", str(theta))))
     work.start()
     time.sleep(4.0)
@@ -175,8 +175,8 @@ def kill_check(swarm: Swarm, robot: int, seed: int, theta: float) -> dict[str, A
             break
         time.sleep(0.2)
     work.join(timeout=900)
-    rejoined = swarm.probe("ready", "--robots", str(swarm.spec.robots), "--timeout", "60")
-    after = swarm.probe("trial", "--world", swarm.spec.world, "--seed", str(seed + 1), "--theta", "0")
+    rejoined = swarm.probe("ready", "--robots", str(swarm.spec.graph.robots), "--timeout", "60")
+    after = swarm.probe("trial", "--world", swarm.spec.graph.world, "--seed", str(seed + 1), "--theta", "0")
     killed = box.get("robots", [{}] * (robot + 1))[robot]
     return {"trial_scored": bool(box.get("ok")), "killed_robot_failed": bool(killed.get("failed")),
             "killed_robot_cause": killed.get("cause", ""), "killed_trial_C": box.get("C", nan),
@@ -189,7 +189,7 @@ def kill_check(swarm: Swarm, robot: int, seed: int, theta: float) -> dict[str, A
 def stop_check(swarm: Swarm) -> dict[str, Any]:
     """Stop the swarm (compose stop); return its seconds, the exit codes and the robots-first order."""
     names = {service: swarm.container(service) for service in ("sim", "manager", "discovery")}
-    robots = [swarm.container(f"robot_{k}") for k in range(swarm.spec.robots)]
+    robots = [swarm.container(f"robot_{k}") for k in range(swarm.spec.graph.robots)]
     start = time.monotonic()
     swarm.compose("stop", "--timeout", str(swarm.spec.grace_s), timeout=600)
     seconds = time.monotonic() - start
@@ -213,8 +213,8 @@ def bench_containers(args: argparse.Namespace) -> dict[str, Any]:
     if args.build:
         figures.update(build_times(args.image))
     figures["image_size_mb"] = round(int(docker_cli.inspect(args.image, "{{.Size}}")) / 1e6)
-    spec = SwarmSpec(robots=args.robots, world=args.world, backend="batch", mode="lockstep", subnet=args.subnet,
-                     image=args.image)
+    spec = SwarmSpec(graph=swarm_graph(robots=args.robots, world=args.world, backend="batch", mode="lockstep"),
+                     subnet=args.subnet, image=args.image)
     swarm = Swarm(spec, f"flockbench{os.getpid()}")
     try:
         start = time.monotonic()

@@ -20,8 +20,9 @@ import time
 from typing import Any
 
 from flock_bringup.discovery import SERVER_LEASE_S, SERVER_RESTART_DELAY_S, WRITER_HEARTBEAT_S
+from flock_bringup.graph_config import GraphConfig
 from flock_testbeds.lan.control import DriverError, DriverProcess, sensing_fractions
-from flock_testbeds.lan.graph import SERVER, LanGraph, LanGraphConfig
+from flock_testbeds.lan.graph import SERVER, LanGraph, LanNet, lan_graph
 from flock_testbeds.lan.netns import Lan, robot_host, unavailable
 
 
@@ -109,9 +110,9 @@ def discovery_loss(driver: DriverProcess, graph: LanGraph, seeds: tuple[int, int
     return out
 
 
-def _graph_run(lan: Lan, config: LanGraphConfig, work: Any) -> Any:
+def _graph_run(lan: Lan, config: GraphConfig, net: LanNet, work: Any) -> Any:
     """Start the graph on ``lan``, wait for it, run ``work(driver, graph)``, stop it."""
-    with LanGraph(lan, config) as graph, DriverProcess(graph) as driver:
+    with LanGraph(lan, config, net) as graph, DriverProcess(graph) as driver:
         try:
             driver.ready(timeout=120.0)
             return work(driver, graph)
@@ -129,8 +130,8 @@ def bench_lan(args: argparse.Namespace) -> dict[str, Any]:
     if args.robots < 2 or args.trials < 1 or not 0.0 <= args.loss < 1.0:
         raise ValueError("need --robots >= 2, --trials >= 1 and 0 <= --loss < 1")
     seeds = [args.seed + k for k in range(args.trials)]
-    config = LanGraphConfig(robots=args.robots, world=args.world, time_scale=args.time_scale,
-                            writer_heartbeat=args.heartbeat)
+    config = lan_graph(robots=args.robots, world=args.world, time_scale=args.time_scale)
+    net = LanNet(writer_heartbeat=args.heartbeat)
     out: dict[str, Any] = {"robots": args.robots, "world": args.world, "time_scale": args.time_scale,
                            "writer_heartbeat_s": args.heartbeat,
                            "loss_each_way": args.loss, "theta": args.theta, "seeds": seeds}
@@ -152,12 +153,12 @@ def bench_lan(args: argparse.Namespace) -> dict[str, Any]:
             out["discovery"] = discovery_loss(driver, graph, (args.seed + 600, args.seed + 601))
             progress(f"discovery server: {out['discovery']}")
 
-        _graph_run(lan, config, main_part)
+        _graph_run(lan, config, net, main_part)
         scale_seeds = seeds[:args.scale_trials]
         if scale_seeds:
             config.time_scale = 1.0
-            slow = _graph_run(lan, config, lambda d, g: run_condition(d, "time scale 1", scale_seeds, args.theta,
-                                                                      args.robots))
+            slow = _graph_run(lan, config, net, lambda d, g: run_condition(d, "time scale 1", scale_seeds,
+                                                                           args.theta, args.robots))
             fast = [c for s, c in zip(seeds, out["conditions"]["loss_free"]["costs"]) if s in scale_seeds]
             out["time_scale_check"] = {"seeds": scale_seeds, "mean_cost_scale_1": slow["mean_cost"],
                                        f"mean_cost_scale_{args.time_scale:g}": statistics.fmean(fast),

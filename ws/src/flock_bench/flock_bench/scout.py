@@ -24,8 +24,9 @@ from flock_testbeds.lan.netns import Lan
 from flock_testbeds.lan.scout_lab import (
     BASE_MODELS,
     ScoutLab,
-    ScoutLabConfig,
+    ScoutSetup,
     run_trials,
+    scout_lab_graph,
     scout_lab_unavailable,
     scout_on_wheels,
 )
@@ -100,9 +101,10 @@ def bench_scout(args: argparse.Namespace) -> dict[str, Any]:
         for run, seed in enumerate(seeds):
             for base in (bases if run % 2 == 0 else bases[::-1]):
                 logs = os.path.join(args.log_dir, f"{base}_{run}") if args.log_dir else ""
-                config = ScoutLabConfig(robots=args.robots, world=args.world, base=base, time_scale=args.time_scale,
-                                        scout_topic=args.scout_topic, sensing=args.sensing, log_dir=logs)
-                trial = run_trials(ScoutLab(lan, config), [seed], args.theta, report=progress, timeout=args.timeout)[0]
+                config = scout_lab_graph(base, robots=args.robots, world=args.world, time_scale=args.time_scale,
+                                         sensing=args.sensing, log_dir=logs)
+                lab = ScoutLab(lan, config, ScoutSetup(base, scout_topic=args.scout_topic))
+                trial = run_trials(lab, [seed], args.theta, report=progress, timeout=args.timeout)[0]
                 trial["load"] = load()
                 trials.append(trial)
     out["wall_s"] = round(time.monotonic() - started, 1)

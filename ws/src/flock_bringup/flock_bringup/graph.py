@@ -37,6 +37,8 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
     model = {"robot_model": config.robot_model} if config.robot_model != "moorebot" else {}
     sim = dict(common, **model, world=config.world, robots=robots, backend=config.backend, mode=config.mode,
                dt=config.dt, watchdog_timeout=config.watchdog_timeout, sensing=config.sensing, **config.extra_sim)
+    if config.time_scale != 1.0:
+        sim["time_scale"] = config.time_scale
     if continuous_floor(config.sensing, config.mode):  # ValueError for an unknown sensing mode
         sim.setdefault("clock_period", 0.0)  # /clock every cycle: the camera's frames fall on the cycles
     manager = dict(common, **model, **manager_worlds(config.world, config.worlds_dir), robots=robots, dt=config.dt,
@@ -61,7 +63,7 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
     # On the terminal the simulated robots log warnings only (failures, stale sensing): their state
     # lines (sensing arrived, stopped on shutdown) come ten per trial. Log files keep everything.
     quiet = [] if config.log_dir else ["--log-level", "warn"]
-    ld_params = dict(common, **ld_base(config.robot_model))
+    ld_params = dict(common, **ld_base(config.robot_model), **ld_timing(config))
     model_args = ["--robot-model", config.robot_model] if model else []
     shared = [k for k in range(robots) if k not in config.solo_robots]
     hosts = max(1, min(config.ld_processes, len(shared)))
@@ -74,6 +76,24 @@ def graph_commands(config: GraphConfig) -> dict[str, list[str]]:
         commands[f"ld_node_{k}"] = [python, "-m", "ld_flocking.node", "--robot", str(k), *model_args,
                                     *ros_args(ld_params), *quiet]
     return commands
+
+
+def ld_timing(config: GraphConfig) -> dict[str, float]:
+    """Return the LD nodes' timing parameters the graph sets (``companion_wait``, ``max_sensing_age``; s)."""
+    timing = {"companion_wait": config.companion_wait, "max_sensing_age": config.max_sensing_age}
+    return {name: value for name, value in timing.items() if value is not None}
+
+
+def robot_command(config: GraphConfig, robot: int, server: str, sim_time: bool = False) -> list[str]:
+    """Return robot ``robot``'s own process: ``flock robot``, a client of the discovery server ``server`` (IP:PORT).
+
+    What a robot runs on its own host (the emulated LAN, a robot container): its LD node with the graph's
+    timing parameters, on the wall clock unless ``sim_time`` (the simulator's /clock).
+    """
+    argv = [sys.executable, "-m", "flock_cli", "robot", "--id", str(robot), "--discovery-server", server]
+    for name, value in ld_timing(config).items():
+        argv += ["--" + name.replace("_", "-"), f"{value:g}"]
+    return argv + (["--use-sim-time"] if sim_time else [])
 
 
 def ld_base(robot_model: str) -> dict[str, str]:

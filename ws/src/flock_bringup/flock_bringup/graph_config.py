@@ -10,7 +10,10 @@ from flocking_ros.sensing_mode import Sensing
 
 @dataclass
 class GraphConfig:
-    """What ``flock up`` starts. robots 0 = the world's own count."""
+    """One graph: what ``flock up``, ``flock lab``, the emulated LAN and the containers start.
+
+    robots 0 = the world's own count. ``flock_bringup.graph`` turns it into node command lines.
+    """
 
     robots: int = 0
     world: str = "obs1"
@@ -18,6 +21,7 @@ class GraphConfig:
     backend: str = "batch"
     mode: str = "lockstep"
     dt: float = 0.1
+    time_scale: float = 1.0  # realtime mode: simulated seconds per wall second
     watchdog_timeout: float = 2.0
     record_dir: str = ""
     executor: str = "single"  # the LD host's executor: single (rclpy) or events (experimental C++)
@@ -39,6 +43,8 @@ class GraphConfig:
     tracker: dict[str, Any] = field(default_factory=dict)  # more ROS parameters of the tracker (settings file, flags)
     foxglove_port: int = -1  # >= 0: run the live view (lab_view) with a Foxglove server on this port (0 = any)
     worlds_dir: str = ""  # world files goals may name ('' = the folder of ``world`` when it is a file, else none)
+    companion_wait: float | None = None  # s: the LD nodes act this long after a range_bearing (None: default)
+    max_sensing_age: float | None = None  # s: the LD nodes stop their base on older sensing (None: default)
 
 
 

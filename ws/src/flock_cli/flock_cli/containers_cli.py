@@ -19,7 +19,14 @@ from pathlib import Path
 
 from flock_cli.options import FORMATTER
 from flock_testbeds.containers import docker_cli
-from flock_testbeds.containers.compose import DEFAULT_IMAGE, DEFAULT_SUBNET, PARTS, SwarmSpec, write_compose
+from flock_testbeds.containers.compose import (
+    DEFAULT_IMAGE,
+    DEFAULT_SUBNET,
+    PARTS,
+    SwarmSpec,
+    swarm_graph,
+    write_compose,
+)
 from flocking_core.trial.task import F_DEFAULT_THETA
 from flocking_ros.sensing_mode import SENSING_MODES, Sensing
 
@@ -61,8 +68,9 @@ def swarm_spec(args: argparse.Namespace) -> SwarmSpec:
     from flock_bringup.graph_options import check_world
 
     check_world(args.world)
-    spec = SwarmSpec(robots=args.robots, world=args.world, backend=args.backend, mode=args.mode,
-                     sensing=args.sensing, subnet=args.subnet, image=args.image, part=args.part,
+    graph = swarm_graph(robots=args.robots, world=args.world, backend=args.backend, mode=args.mode,
+                        sensing=args.sensing)
+    spec = SwarmSpec(graph=graph, subnet=args.subnet, image=args.image, part=args.part,
                      robot_ids=parse_ids(args.robot_ids), host_network=args.host_network, server=args.server)
     spec.check()
     return spec
@@ -155,10 +163,10 @@ def cmd_up(args: argparse.Namespace) -> int:
     docker_cli.compose(args.project, str(path), "up", "-d", "--remove-orphans", timeout=600)
     started = time.monotonic()
     if spec.part == "robots":  # the manager is on another host: flock containers up there waits for these robots
-        print(json.dumps({"started": list(spec.robot_ids or range(spec.robots)), "up_s": round(started - start, 2),
-                          "compose_file": str(path)}))
+        ids = list(spec.robot_ids or range(spec.graph.robots))
+        print(json.dumps({"started": ids, "up_s": round(started - start, 2), "compose_file": str(path)}))
         return 0
-    ready = wait_matched(args.project, str(path), spec.robots, args.timeout)
+    ready = wait_matched(args.project, str(path), spec.graph.robots, args.timeout)
     print(json.dumps(dict(ready, up_s=round(started - start, 2), matched_after_start_s=round(
         time.monotonic() - started, 2), compose_file=str(path))))
     return 0 if ready.get("ready") else 1

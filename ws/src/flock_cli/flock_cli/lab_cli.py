@@ -161,7 +161,7 @@ def cmd_lab(args: argparse.Namespace) -> int:
     config = graph_config(args, args.world, os.path.abspath(args.record_dir) if args.record_dir else "")
     config.env, config.ld_env, config.include_ld = env, robot_env, args.local_robots
     config.discovery_server, config.log_dir = server, args.log_dir
-    config.extra_sim = {"time_scale": args.time_scale} if args.time_scale != 1.0 else {}
+    config.time_scale = args.time_scale
     if not 0.0 <= args.stall_timeout <= 600.0:
         raise ValueError(f"--stall-timeout must be in [0, 600] s, got {args.stall_timeout}")
     config.extra_manager = {"stall_timeout": args.stall_timeout}

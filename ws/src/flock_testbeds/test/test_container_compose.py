@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from flock_bringup.graph import GraphConfig, graph_commands
-from flock_testbeds.containers.compose import SwarmSpec, compose_spec, write_compose
+from flock_testbeds.containers.compose import SwarmSpec, compose_spec, swarm_graph, write_compose
 from flock_testbeds.containers.role import main as role_main
 from flock_testbeds.containers.role import parser, role_command
 
@@ -47,7 +47,7 @@ def test_a_bad_role_option_is_one_line_and_status_2(argv: list[str], message: st
 
 
 def test_the_compose_file_puts_every_robot_on_an_internal_network_with_a_fixed_address() -> None:
-    spec = compose_spec(SwarmSpec(robots=3, subnet="10.77.0.0/24"))
+    spec = compose_spec(SwarmSpec(graph=swarm_graph(robots=3), subnet="10.77.0.0/24"))
     network = spec["networks"]["flocknet"]
     assert network["internal"] and network["ipam"]["config"] == [{"subnet": "10.77.0.0/24"}]
     services = spec["services"]
@@ -62,9 +62,9 @@ def test_the_compose_file_puts_every_robot_on_an_internal_network_with_a_fixed_a
 
 
 @pytest.mark.parametrize("spec, message", [
-    (SwarmSpec(robots=0), "robots must be"),
+    (SwarmSpec(graph=swarm_graph(robots=0)), "robots must be"),
     (SwarmSpec(subnet="8.8.8.0/24"), "not a private range"),
-    (SwarmSpec(robots=10, subnet="10.0.0.0/29"), "too few"),
+    (SwarmSpec(graph=swarm_graph(robots=10), subnet="10.0.0.0/29"), "too few"),
     (SwarmSpec(subnet="10.0.0.300/24"), "subnet"),
 ])
 def test_a_bad_swarm_spec_names_what_is_wrong(spec: SwarmSpec, message: str) -> None:
@@ -74,13 +74,14 @@ def test_a_bad_swarm_spec_names_what_is_wrong(spec: SwarmSpec, message: str) -> 
 
 def test_the_shipped_compose_file_is_the_generated_one(tmp_path: Path) -> None:
     shipped = REPO / "docker" / "compose.yaml"
-    generated = write_compose(SwarmSpec(robots=10), tmp_path / "compose.yaml")
+    generated = write_compose(SwarmSpec(graph=swarm_graph(robots=10)), tmp_path / "compose.yaml")
     assert yaml.safe_load(shipped.read_text()) == yaml.safe_load(generated.read_text())
 
 
 def test_several_hosts_share_one_discovery_server_on_their_host_networks() -> None:
-    workstation = compose_spec(SwarmSpec(robots=6, part="workstation", host_network=True, server="10.42.0.1:11811"))
-    robots = compose_spec(SwarmSpec(robots=6, part="robots", robot_ids=(3, 4, 5), host_network=True,
+    six = swarm_graph(robots=6)
+    workstation = compose_spec(SwarmSpec(graph=six, part="workstation", host_network=True, server="10.42.0.1:11811"))
+    robots = compose_spec(SwarmSpec(graph=six, part="robots", robot_ids=(3, 4, 5), host_network=True,
                                     server="10.42.0.1:11811"))
     assert set(workstation["services"]) == {"discovery", "sim", "manager"}
     assert set(robots["services"]) == {"robot_3", "robot_4", "robot_5"}
@@ -93,4 +94,4 @@ def test_several_hosts_share_one_discovery_server_on_their_host_networks() -> No
     with pytest.raises(ValueError, match="needs server"):
         compose_spec(SwarmSpec(part="robots", host_network=True))
     with pytest.raises(ValueError, match="outside"):
-        compose_spec(SwarmSpec(robots=3, robot_ids=(3,)))
+        compose_spec(SwarmSpec(graph=swarm_graph(robots=3), robot_ids=(3,)))

@@ -15,13 +15,14 @@ workstation's "IP:11811": the same services, pointed at one discovery server.
 from __future__ import annotations
 
 import ipaddress
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from flock_bringup.discovery import parse_endpoint
+from flock_bringup.graph_config import GraphConfig
 from flocking_ros.sensing_mode import Sensing
 
 DEFAULT_SUBNET = "172.28.0.0/24"
@@ -34,15 +35,16 @@ MAX_ROBOTS = 200
 PARTS = ("all", "workstation", "robots")
 
 
+def swarm_graph(**fields: Any) -> GraphConfig:
+    """Return a containerised swarm's graph: 10 robots in obs1 unless ``fields`` (``GraphConfig`` fields) say."""
+    return GraphConfig(**dict({"robots": 10, "world": "obs1"}, **fields))
+
+
 @dataclass
 class SwarmSpec:
-    """What the compose file runs: the graph options of ``flock up`` plus the network and the image."""
+    """What the compose file runs: a graph (``GraphConfig``, as ``flock up``'s) plus the network and the image."""
 
-    robots: int = 10
-    world: str = "obs1"
-    backend: str = "batch"
-    mode: str = "lockstep"
-    sensing: str = Sensing.SIM.value  # a Sensing name
+    graph: GraphConfig = field(default_factory=swarm_graph)
     subnet: str = DEFAULT_SUBNET
     image: str = DEFAULT_IMAGE
     grace_s: int = 10  # docker stop: SIGTERM, then SIGKILL after this long
@@ -53,24 +55,25 @@ class SwarmSpec:
 
     def check(self) -> ipaddress.IPv4Network:
         """Return the subnet; ValueError naming what is wrong."""
-        if not 1 <= self.robots <= MAX_ROBOTS:
-            raise ValueError(f"robots must be in [1, {MAX_ROBOTS}] (one container each), got {self.robots}")
+        robots = self.graph.robots
+        if not 1 <= robots <= MAX_ROBOTS:
+            raise ValueError(f"robots must be in [1, {MAX_ROBOTS}] (one container each), got {robots}")
         try:
             net = ipaddress.IPv4Network(self.subnet)
         except ValueError as error:
             raise ValueError(f"subnet '{self.subnet}': {error}") from None
-        if net.num_addresses < ROBOT_BASE + self.robots + 2:
-            raise ValueError(f"subnet {net} has {net.num_addresses} addresses, too few for {self.robots} robots")
+        if net.num_addresses < ROBOT_BASE + robots + 2:
+            raise ValueError(f"subnet {net} has {net.num_addresses} addresses, too few for {robots} robots")
         if not net.is_private:
             raise ValueError(f"subnet {net} is not a private range: the swarm's network must not shadow real hosts")
         if not 1 <= self.grace_s <= 600:
             raise ValueError(f"grace period must be in [1, 600] s, got {self.grace_s}")
-        Sensing.parse(self.sensing)
+        Sensing.parse(self.graph.sensing)
         if self.part not in PARTS:
             raise ValueError(f"part must be one of {', '.join(PARTS)}, got '{self.part}'")
-        bad = [k for k in self.robot_ids if not 0 <= k < self.robots]
+        bad = [k for k in self.robot_ids if not 0 <= k < robots]
         if bad:
-            raise ValueError(f"robot ids {bad} are outside 0..{self.robots - 1}")
+            raise ValueError(f"robot ids {bad} are outside 0..{robots - 1}")
         if self.host_network and not self.server:
             raise ValueError("host_network needs server: the workstation's discovery server IP:PORT")
         if self.server:
@@ -87,8 +90,9 @@ class SwarmSpec:
 
     def graph_options(self) -> list[str]:
         """Return the graph options every node role gets (the same as ``flock up``'s)."""
-        return ["--world", self.world, "--robots", str(self.robots), "--backend", self.backend,
-                "--mode", self.mode, "--sensing", self.sensing]
+        g = self.graph
+        return ["--world", g.world, "--robots", str(g.robots), "--backend", g.backend, "--mode", g.mode,
+                "--sensing", g.sensing]
 
 
 def _service(spec: SwarmSpec, command: list[str], offset: int, hostname: str) -> dict[str, Any]:
@@ -119,8 +123,8 @@ def compose_spec(spec: SwarmSpec) -> dict[str, Any]:
         services.update(_workstation(spec))
     if spec.part != "workstation":
         local = spec.part == "all"  # robots beside the workstation's services wait for them
-        for k in spec.robot_ids or range(spec.robots):
-            command = ["robot", "--id", str(k), "--mode", spec.mode]
+        for k in spec.robot_ids or range(spec.graph.robots):
+            command = ["robot", "--id", str(k), "--mode", spec.graph.mode]
             services[f"robot_{k}"] = _service(spec, command, ROBOT_BASE + k, f"robot-{k}")
             if local:
                 services[f"robot_{k}"]["depends_on"] = {"discovery": {"condition": "service_started"},
@@ -139,7 +143,7 @@ def _workstation(spec: SwarmSpec) -> dict[str, Any]:
     services = {"discovery": _service(spec, ["discovery", "--port", spec.server_address().rsplit(":", 1)[1]],
                                       ADDRESSES["discovery"], "discovery")}
     del services["discovery"]["environment"]["ROS_DISCOVERY_SERVER"]  # the server is no client of itself
-    for role in ["sim", "manager"] + (["camera", "tracker"] if spec.sensing == Sensing.TRACKER else []):
+    for role in ["sim", "manager"] + (["camera", "tracker"] if spec.graph.sensing == Sensing.TRACKER else []):
         command = [role, *spec.graph_options()] + (["--record-dir", "/data"] if role == "manager" else [])
         services[role] = dict(_service(spec, command, ADDRESSES[role], role),
                               depends_on={"discovery": {"condition": "service_started"}})
@@ -151,9 +155,10 @@ def _workstation(spec: SwarmSpec) -> dict[str, Any]:
 def write_compose(spec: SwarmSpec, path: str | Path) -> Path:
     """Write the compose file of ``spec`` to ``path`` (YAML, with a header saying how it was made)."""
     path = Path(path)
-    header = (f"# The simulated swarm in containers: {spec.robots} robots in {spec.world}, {spec.backend} physics, "
-              f"{spec.mode}.\n# Generated by `flock containers compose --robots {spec.robots} --world {spec.world} "
-              f"--backend {spec.backend} --mode {spec.mode}`; docker/README.md explains it.\n")
+    g = spec.graph
+    header = (f"# The simulated swarm in containers: {g.robots} robots in {g.world}, {g.backend} physics, "
+              f"{g.mode}.\n# Generated by `flock containers compose --robots {g.robots} --world {g.world} "
+              f"--backend {g.backend} --mode {g.mode}`; docker/README.md explains it.\n")
     body = yaml.safe_dump(compose_spec(spec), sort_keys=False, default_flow_style=False, width=120)
     path.write_text(header + body, encoding="utf-8")
     return path

@@ -71,9 +71,12 @@ def role_command(args: argparse.Namespace) -> tuple[list[str], dict[str, str]]:
     if args.role == "robot":
         if args.robot_id < 0:
             raise ValueError("role robot needs --id K (the robot's index)")
-        wait = "0" if args.mode == "lockstep" else "0.05"
-        return [sys.executable, "-m", "flock_cli", "robot", "--id", str(args.robot_id), "--discovery-server",
-                args.discovery_server, "--companion-wait", wait, "--use-sim-time"], env
+        from flock_bringup.graph import robot_command
+        from flock_bringup.graph_config import GraphConfig
+
+        wait = 0.0 if args.mode == "lockstep" else 0.05  # lockstep: act on complete cycles only, as in flock up
+        graph = GraphConfig(mode=args.mode, companion_wait=wait)
+        return robot_command(graph, args.robot_id, args.discovery_server, sim_time=True), env
     from flock_bringup.graph import graph_commands
     from flock_bringup.graph_options import check_world, graph_config
 

@@ -1,5 +1,8 @@
 """The processes of a lab on a ``Lan``: workstation (discovery server, simulator, trial manager), one LD node per robot.
 
+The graph is a ``GraphConfig`` (``lan_graph``: the LAN's defaults) and its command lines come from
+``flock_bringup.graph``, as for ``flock up``; ``LanNet`` holds what only the LAN has.
+
 Every node finds the others through the Fast DDS discovery server in the workstation's namespace
 (``ROS_DISCOVERY_SERVER``; the workstation's processes are super clients, the robots plain clients), over
 UDPv4 only. The simulator runs in real time at ``time_scale`` simulated seconds per wall second; its
@@ -9,43 +12,52 @@ LD node's zero command cannot cross a cut link, so the simulator's record of the
 from __future__ import annotations
 
 import subprocess
-import sys
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from flock_bringup.discovery import DEFAULT_PORT, WRITER_HEARTBEAT_S, client_env, lossy_link_env, server_command
-from flock_bringup.graph_config import manager_worlds, ros_args
+from flock_bringup.graph import graph_commands, robot_command
+from flock_bringup.graph_config import GraphConfig
 from flock_testbeds.lan.netns import WS, Lan, robot_host
 
 SERVER = "discovery_server"
 
 
-@dataclass
-class LanGraphConfig:
-    """What runs on the LAN."""
+# The LAN's graph unless told otherwise: the lab's processes in real time at 5x, watchdog and sensing age for a
+# lossy link, every LD node on its robot's host (``robot_command``), not in the graph's own processes.
+LAN_DEFAULTS: dict[str, Any] = {
+    "robots": 10, "world": "obs1", "mode": "realtime", "time_scale": 5.0,
+    "watchdog_timeout": 0.3,  # wall s: the simulated base stops when its commands stop coming
+    "companion_wait": 0.03,  # s: an LD node acts this long after a range_bearing at the latest
+    "max_sensing_age": 0.3,  # s: an LD node stops its base when its sensing is older
+    "include_ld": False,
+}
 
-    robots: int = 10
-    world: str = "obs1"
-    time_scale: float = 5.0
-    dt: float = 0.1
-    watchdog_timeout: float = 0.3  # wall s: the simulated base stops when its commands stop coming
-    companion_wait: float = 0.03  # s: an LD node acts this long after a range_bearing at the latest
-    max_sensing_age: float = 0.3  # s: an LD node stops its base when its sensing is older
+
+def lan_graph(**fields: Any) -> GraphConfig:
+    """Return the ``GraphConfig`` of a LAN: ``LAN_DEFAULTS`` with ``fields`` (any ``GraphConfig`` field) over them."""
+    return GraphConfig(**dict(LAN_DEFAULTS, **fields))
+
+
+@dataclass
+class LanNet:
+    """What the LAN adds to its graph: the discovery server's port and backup, the reliable writers' heartbeat."""
+
     port: int = DEFAULT_PORT
     server_backup: bool = False  # fast-discovery-server -b (database in a file); restored, it was not found (2.14)
     writer_heartbeat: float = WRITER_HEARTBEAT_S  # s: reliable writers' heartbeat (flock_bringup.discovery; 0 = 3 s)
-    log_dir: str = ""  # '' = a temporary folder
 
 
 class LanGraph:
     """Start and stop the lab's processes on ``lan`` (a context manager; ``lan.close`` is the last resort)."""
 
-    def __init__(self, lan: Lan, config: LanGraphConfig) -> None:
+    def __init__(self, lan: Lan, config: GraphConfig, net: LanNet | None = None) -> None:
         self.lan = lan
         self.config = config
-        self.server = f"{lan.ip(WS)}:{config.port}"
+        self.net = net or LanNet()
+        self.server = f"{lan.ip(WS)}:{self.net.port}"
         self.processes: dict[str, subprocess.Popen] = {}
         self._tmp = None if config.log_dir else tempfile.TemporaryDirectory(prefix="flock-lan-")
         self.log_dir = Path(config.log_dir or self._tmp.name)  # type: ignore[union-attr]
@@ -56,7 +68,7 @@ class LanGraph:
         """Start one process in ``host``'s namespace, in ``log_dir``, output to ``<log_dir>/<name>.log``."""
         log = open(self.log_dir / f"{name}.log", "a", encoding="utf-8")
         self._logs.append(log)
-        env = dict(env, **lossy_link_env(self.config.writer_heartbeat))
+        env = dict(env, **lossy_link_env(self.net.writer_heartbeat))
         proc = self.lan.run(host, argv, env, stdout=log, stderr=subprocess.STDOUT, cwd=self.log_dir)
         self.processes[name] = proc
         return proc
@@ -67,26 +79,18 @@ class LanGraph:
 
     def start_server(self) -> subprocess.Popen:
         """Start (or restart) the discovery server in the workstation's namespace (backup file in ``log_dir``)."""
-        extra = ["-b"] if self.config.server_backup else []
-        return self._start(SERVER, WS, [*server_command(self.lan.ip(WS), self.config.port), *extra], {})
+        extra = ["-b"] if self.net.server_backup else []
+        return self._start(SERVER, WS, [*server_command(self.lan.ip(WS), self.net.port), *extra], {})
 
     def start_workstation(self) -> None:
-        """Start the discovery server, the simulator (real time) and the trial manager."""
-        c = self.config
+        """Start the discovery server, then the graph's workstation processes (``graph_commands``)."""
         self.start_server()
-        common = {"use_sim_time": True, "world": c.world, "robots": c.robots, "dt": c.dt}
-        sim = dict(common, mode="realtime", time_scale=c.time_scale, watchdog_timeout=c.watchdog_timeout)
-        python = sys.executable
-        self._start("swarm_sim", WS, [python, "-m", "swarm_sim.sim_node", *ros_args(sim)], self.workstation_env())
-        manager = dict(common, **manager_worlds(c.world))  # a world file: its folder is the manager's worlds_dir
-        self._start("trial_manager", WS, [python, "-m", "trial_manager.manager_node", *ros_args(manager)],
-                    self.workstation_env())
+        for name, argv in graph_commands(replace(self.config, include_ld=False, discovery_server="")).items():
+            self._start(name, WS, argv, self.workstation_env())
 
     def robot_command(self, k: int) -> list[str]:
-        """Return the command line of robot ``k``'s LD node (``flock robot``)."""
-        c = self.config
-        return [sys.executable, "-m", "flock_cli", "robot", "--id", str(k), "--discovery-server", self.server,
-                "--companion-wait", str(c.companion_wait), "--max-sensing-age", str(c.max_sensing_age)]
+        """Return the command line of robot ``k``'s LD node (``flock robot``, ``flock_bringup.graph.robot_command``)."""
+        return robot_command(self.config, k, self.server)
 
     def start_robot(self, k: int) -> subprocess.Popen:
         """Start (or restart) robot ``k``'s LD node in its namespace, a plain client of the discovery server."""

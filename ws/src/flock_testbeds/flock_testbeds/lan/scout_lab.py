@@ -1,6 +1,6 @@
 """The whole Scout loop on one machine: emulated Scouts on their own hosts, the lab's workstation driving them.
 
-    with Lan(robots=3) as lan, ScoutLab(lan, ScoutLabConfig(robots=3, base="scout")) as lab:
+    with Lan(robots=3) as lan, ScoutLab(lan, scout_lab_graph("scout", robots=3), ScoutSetup("scout")) as lab:
         trials = run_trials(lab, seeds=[1])         # the "trial" events of flock_testbeds.lan.driver
 
 In one ``Lan``: every robot host ``r<k>`` is a Scout (``base`` = ``scout``): Debian's rosmaster on port
@@ -25,14 +25,14 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Iterable
 
 from flock_bringup.graph_config import GraphConfig
 from flock_testbeds.lan import scout
 from flock_testbeds.lan.control import DriverProcess
-from flock_testbeds.lan.graph import LanGraph, LanGraphConfig
+from flock_testbeds.lan.graph import LanGraph, lan_graph
 from flock_testbeds.lan.netns import WS, Lan, robot_host
 from flocking_ros.sensing_mode import Sensing
 
@@ -60,52 +60,47 @@ STALL_TIMEOUT = 5.0  # s: flock lab's default --stall-timeout (a robot the poses
 
 
 @dataclass
-class ScoutLabConfig(LanGraphConfig):
-    """What runs on the LAN (``LanGraphConfig``'s fields, the lab's real time by default)."""
+class ScoutSetup:
+    """What the Scout testbed adds to its LAN graph: the robots' base, the Scouts' topic, the floor link's port."""
 
-    time_scale: float = 1.0
     base: str = "scout"  # scout (emulated Scouts), wheels or twist (the Scout model), moorebot (see module doc)
-    robot_model: str = ""  # '' = BASE_MODELS[base]
-    sensing: str = Sensing.TRACKER.value  # the lab's synthetic camera and tracker (or sim: the simulator's)
     scout_topic: str = "cmd_vel"  # the Scouts' topic: cmd_vel (through the ToF limiter) or cmd_vel_force
     floor_port: int = FLOOR_PORT
 
-    def model(self) -> str:
-        """Return the robot model of every robot."""
+    def check(self) -> None:
+        """Raise ValueError naming a base that is not known."""
         if self.base not in BASE_MODELS:
             raise ValueError(f"base '{self.base}': one of {', '.join(BASE_MODELS)}")
-        model = self.robot_model or BASE_MODELS[self.base]
-        return scout_on_wheels() if model == "scout_on_wheels" else model
+
+
+def scout_lab_graph(base: str, **fields: Any) -> GraphConfig:
+    """Return the Scout testbed's graph: the LAN's (``lan_graph``) with ``fields`` over these.
+
+    The lab's real time, tracker sensing, the base's robot model (``BASE_MODELS``), ``flock lab``'s stall rule.
+    """
+    ScoutSetup(base).check()
+    model = BASE_MODELS[base]
+    defaults: dict[str, Any] = {"time_scale": 1.0, "sensing": Sensing.TRACKER.value,
+                                "robot_model": scout_on_wheels() if model == "scout_on_wheels" else model,
+                                "extra_manager": {"stall_timeout": STALL_TIMEOUT}}
+    return lan_graph(**dict(defaults, **fields))
 
 
 class ScoutLab(LanGraph):
     """The lab's workstation, its ``flock robot`` processes and the emulated Scouts on ``lan``."""
 
-    config: ScoutLabConfig
-
-    def __init__(self, lan: Lan, config: ScoutLabConfig) -> None:
+    def __init__(self, lan: Lan, config: GraphConfig, setup: ScoutSetup | None = None) -> None:
+        self.setup = setup or ScoutSetup()
+        self.setup.check()
         if os.path.splitext(config.world)[1] in (".yaml", ".yml"):
-            config.world = os.path.abspath(config.world)  # the processes run in the log folder
-        config.model()
+            config = replace(config, world=os.path.abspath(config.world))  # the processes run in the log folder
         super().__init__(lan, config)
-        self.use_flock_robot = True
-        self.scouts = ScoutHosts(lan, self.log_dir) if config.base == "scout" else None
-
-    def lab_config(self) -> GraphConfig:
-        """Return the graph ``flock lab --sensing tracker --discovery server`` runs (no LD nodes)."""
-        c = self.config
-        return GraphConfig(robots=c.robots, world=c.world, robot_model=c.model(), mode="realtime", dt=c.dt,
-                           watchdog_timeout=c.watchdog_timeout, include_ld=False, discovery_server=self.server,
-                           sensing=c.sensing, extra_sim={"time_scale": c.time_scale},
-                           extra_manager={"stall_timeout": STALL_TIMEOUT})
+        self.scouts = ScoutHosts(lan, self.log_dir) if self.setup.base == "scout" else None
 
     def start_workstation(self) -> None:
-        """Start the lab's processes in the workstation's namespace, and the floor link for Scouts."""
-        from flock_bringup.graph import graph_commands
-
-        for name, argv in graph_commands(self.lab_config()).items():
-            self._start(name, WS, argv, {} if name == "discovery_server" else self.workstation_env())
-        if self.config.base == "scout":
+        """Start what ``flock lab --sensing tracker`` starts in the workstation's namespace, and the floor link."""
+        super().start_workstation()
+        if self.setup.base == "scout":
             self._start("scout_floor", WS, self.floor_command(), self.workstation_env())
 
     def floor_command(self) -> list[str]:
@@ -113,21 +108,19 @@ class ScoutLab(LanGraph):
         from flock_bringup.graph_config import ros_args
 
         c = self.config
-        params = {"listen": self.floor(), "robots": c.robots, "world": c.world, "robot_model": c.model()}
+        params = {"listen": self.floor(), "robots": c.robots, "world": c.world, "robot_model": c.robot_model}
         return [sys.executable, "-m", "swarm_sim.scout_floor", *ros_args(params)]
 
     def floor(self) -> str:
         """Return the floor link's UDP HOST:PORT (on the workstation)."""
-        return f"{self.lan.ip(WS)}:{self.config.floor_port}"
+        return f"{self.lan.ip(WS)}:{self.setup.floor_port}"
 
     def robot_command(self, k: int) -> list[str]:
         """Return robot ``k``'s ``flock robot`` command line (it runs on the workstation)."""
-        c = self.config
-        argv = [sys.executable, "-m", "flock_cli", "robot", "--id", str(k), "--discovery-server", self.server,
-                "--companion-wait", str(c.companion_wait), "--max-sensing-age", str(c.max_sensing_age),
-                "--robot-model", c.model(), "--base", BASE_OF[c.base]]
-        if c.base == "scout":
-            argv += ["--ros1-master", scout.master_uri(self.lan.ip(robot_host(k))), "--scout-topic", c.scout_topic]
+        argv = [*super().robot_command(k), "--robot-model", self.config.robot_model, "--base", BASE_OF[self.setup.base]]
+        if self.setup.base == "scout":
+            argv += ["--ros1-master", scout.master_uri(self.lan.ip(robot_host(k))), "--scout-topic",
+                     self.setup.scout_topic]
         return argv
 
     def start_robot(self, k: int) -> subprocess.Popen:
@@ -230,18 +223,18 @@ def run_trials(lab: ScoutLab, seeds: list[int], theta: float = 0.0, warm_up: flo
             started = time.monotonic()
             driver.ready(timeout=ready_timeout)
             if lab.scouts is not None:
-                lab.scouts.wait_linked(range(lab.config.robots), lab.config.scout_topic, ready_timeout)
-            say(f"{lab.config.base}: ready in {time.monotonic() - started:.1f} s")
+                lab.scouts.wait_linked(range(lab.config.robots), lab.setup.scout_topic, ready_timeout)
+            say(f"{lab.setup.base}: ready in {time.monotonic() - started:.1f} s")
             if warm_up > 0:
                 driver.trial(seeds[0] + 10_000, theta, timeout=warm_up, wall_timeout=wall_timeout)
             out = []
             for seed in seeds:
                 before = time.monotonic()
                 trial = driver.trial(seed, theta, wall_timeout=wall_timeout, timeout=timeout)
-                trial["base"] = lab.config.base
+                trial["base"] = lab.setup.base
                 if lab.scouts is not None:
                     trial["scouts"] = lab.scouts.summary(before)
-                say(f"{lab.config.base}: seed {seed} " + ", ".join(f"{key}={trial.get(key, float('nan')):.3f}"
+                say(f"{lab.setup.base}: seed {seed} " + ", ".join(f"{key}={trial.get(key, float('nan')):.3f}"
                                                                      for key in ("T", "D", "I", "C")))
                 out.append(trial)
             return out
