@@ -19,6 +19,7 @@ STUDIES: dict[str, tuple[str, str]] = {
     "findings-profiles": ("findings_profiles", "cost profiles of the modelling variants (rows for findings)"),
     "findings-races": ("findings_races", "the eta-rule readings at the race level (rows for findings)"),
     "findings-replay": ("findings_replay", "replay a stored run's final sets on fresh seeds"),
+    "findings-trap": ("findings_trap", "the cost landscape at the trapped Obs2F set (for findings)"),
 }
 
 
@@ -30,20 +31,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     studies.required = True
     p = studies.add_parser(
         "findings", formatter_class=FORMATTER,
-        help="test the paper's Section IV-A findings (ANOVA, CI, power), the trap-escape race, the variants",
+        help="test the paper's Section IV-A findings (ANOVA, CI, TOST), the trap, the timeout costs, the variants",
         description="Test each finding of the paper's Section IV-A on a results store of the paper experiment "
-        "for each --runs count (pointwise one-way ANOVA p < .01 with > 1 significant point, 95 %% CIs, power), "
+        "for each --runs count (pointwise one-way ANOVA p < .01 with > 1 significant point, 95 %% CIs, TOST), "
         "compare the trap-escape race with the paper's method on the same seeds, and summarise the modelling "
         "variants' cost profiles (flock study findings-profiles). See docs/FINDINGS.md.")
-    p.add_argument("--db", required=True, help="results store of the paper experiment (e.g. 30 runs)")
+    p.add_argument("--db", help="results store of the paper experiment (e.g. 30 runs)")
     p.add_argument("--experiment", default="findings30", help="experiment name in --db")
     p.add_argument("--runs", type=int, nargs="+", default=[10, 30], metavar="N", help="runs per condition to test")
     p.add_argument("--escape-db", help="results store of the trap-escape experiment (same seeds)")
     p.add_argument("--escape-experiment", default="escape30")
-    p.add_argument("--profiles", help="JSON-lines rows of findings_profiles")
+    p.add_argument("--profiles", nargs="+", help="JSON-lines rows of findings_profiles (one table per file)")
     p.add_argument("--races", help="JSON rows of findings_races (the eta-rule readings at the race level)")
-    p.add_argument("--variant", nargs=2, metavar=("DB", "EXPERIMENT"),
-                   help="a variant experiment's store (e.g. eta_rule: intent) whose Obs2 findings are tested too")
+    p.add_argument("--variant", nargs=2, metavar=("DB", "EXPERIMENT"), action="append",
+                   help="a variant experiment's store (e.g. eta_rule: intent) whose Obs2 findings are tested too "
+                   "(repeatable)")
+    p.add_argument("--trap", help="JSON of flock study findings-trap (the cost landscape at the trapped set)")
+    p.add_argument("--trap-db", help="a paper-method store holding the trapped Obs2F run (its first race)")
+    p.add_argument("--trap-run", type=int, default=0, help="the trapped run in --trap-db")
+    p.add_argument("--timeout-db", nargs=2, metavar=("DB", "EXPERIMENT"),
+                   help="store of the task.timeout_cost distance_to_goal experiment: compared with the paper's cost "
+                   "(--db, --escape-db, or --earlier)")
+    p.add_argument("--earlier", help="an earlier findings.json: the paper method's and the escape race's per-run "
+                   "Obs2F rows where their stores are not at hand")
+    p.add_argument("--report", default="findings", help="output name: OUT/REPORT.md and OUT/REPORT.json")
     p.add_argument("--out", default="docs/findings", help="output folder")
     p.set_defaults(func=cmd_findings)
     for name, (module, summary) in STUDIES.items():

@@ -2,13 +2,14 @@
 
 Each finding is stated, tested the way the paper did (pointwise one-way ANOVA of the frequency
 curves, p < .01, "> 1 significant point"; one-way ANOVA of performances), given a 95 % confidence
-interval and the power that the runs per condition have (and 30 would have), and called held or not
-held. Inputs are the run summaries of a results store (``flock optimize``); ``runs`` selects runs
+interval, and called held or not held; the null findings (6, 7) get an equivalence test (TOST) with a
+stated margin instead of a post-hoc power, convergence a repeated-measures test over the same runs,
+and finding 4 is tested per pair (NF, F) as the curves are (issue 25). Inputs are the run summaries
+of a results store (``flock optimize``); ``runs`` selects runs
 0..runs-1, so one 30-run store answers for 10 runs and for 30.
 """
 from __future__ import annotations
 
-import math
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -16,11 +17,14 @@ import numpy as np
 from flocking_core.optimize.analysis import ANOVA_P, FREQ_FIRST_CYCLE, frequency_curves, oneway_p
 from flocking_core.optimize.store import ResultStore
 
-from .findings_stats import anova_power, cohens_f, curve_pair_test, min_detectable_f, welch_ci
+from .findings_stats import cohens_f, curve_pair_test, first_settled_rm, tost, welch_ci
 
 __all__ = ["load_runs", "settled_performance", "mean_choice", "judge_findings", "judge_obs2", "ORDER", "PARAMS"]
 
 ORDER = ("Obs1NF", "Obs1F", "Obs2NF", "Obs2F")  # the paper's ordering, best first
+PAIRS = {"NF": ("Obs1NF", "Obs2NF"), "F": ("Obs1F", "Obs2F")}  # Obs1 against Obs2, without and with failures
+MARGIN_P = 0.5  # TOST margin of the mean chosen P (one step of the P grid)
+MARGIN_FREQ = 0.2  # TOST margin of a frequency-curve point (a fifth of the cycles 4-10)
 PARAMS = ("V", "N", "C", "M", "K0", "K1", "K2", "P")
 Runs = dict[str, list[dict[str, Any]]]
 
@@ -46,17 +50,18 @@ def mean_choice(run: dict[str, Any], param: str, grid: Sequence[float], first: i
     return float(np.mean([grid[c["indices"][param]] for c in run["cycles"] if c["cycle"] >= first]))
 
 
-def _pair(a: np.ndarray, b: np.ndarray, n30: int = 30) -> dict[str, Any]:
-    """Compare two samples: difference and 95 % CI, ANOVA p, Cohen's f, power now and at 30 runs.
-
-    ``n30``: the sample size 30 runs per condition give (60 where two conditions are pooled).
-    """
+def _pair(a: np.ndarray, b: np.ndarray, margin: float | None = None) -> dict[str, Any]:
+    """Compare two samples: difference and 95 % CI, ANOVA p, Cohen's f (and the TOST within +-``margin``)."""
     diff, lo, hi = welch_ci(a, b)
-    f = cohens_f([a, b])
-    n = min(a.size, b.size)
-    return {"diff": diff, "ci": (lo, hi), "p": oneway_p([a, b]), "f": f,
-            "power_n": anova_power(min(f, 10.0), 2, n), "power_30": anova_power(min(f, 10.0), 2, n30),
-            "mdd_80": 2.0 * min_detectable_f(2, n) * math.sqrt(0.5 * (a.var(ddof=1) + b.var(ddof=1)))}
+    out = {"diff": diff, "ci": (lo, hi), "p": oneway_p([a, b]), "f": cohens_f([a, b])}
+    return out if margin is None else {**out, "tost": tost(a, b, margin)}
+
+
+def _curve_tost(a: np.ndarray, b: np.ndarray, margin: float = MARGIN_FREQ) -> dict[str, Any]:
+    """TOST of every point of two frequency curves (runs x points): equivalent at all, and the largest bound."""
+    tests = [tost(a[:, j], b[:, j], margin) for j in range(a.shape[1])]
+    return {"margin": margin, "equivalent": all(t["equivalent"] for t in tests),
+            "bound": max(t["bound"] for t in tests), "p_max": max(t["p"] for t in tests)}
 
 
 def _order(runs: Runs) -> dict[str, Any]:
@@ -78,9 +83,16 @@ def _first_settled(runs: list[dict[str, Any]], cycles: int) -> int:
 
 
 def _convergence(runs: Runs) -> dict[str, Any]:
-    """Find per condition the first cycle after which performance is stable (paper: 4)."""
-    first = {c: _first_settled(runs[c], len(runs[c][0]["cycles"]) - 1) for c in ORDER}
-    return {"first_settled_cycle": first, "held": all(v <= 4 for v in first.values())}
+    """Find per condition the first cycle after which performance is stable (paper: 4).
+
+    The verdict's test is paired (repeated-measures ANOVA, the same runs at every cycle); the one-way ANOVA that
+    takes the cycles as independent groups is kept for comparison.
+    """
+    oneway = {c: _first_settled(runs[c], len(runs[c][0]["cycles"]) - 1) for c in ORDER}
+    first = {c: first_settled_rm(np.array([[-x["eval"]["mean_C"] for x in r["cycles"]] for r in runs[c]]), ANOVA_P)
+             for c in ORDER}
+    return {"first_settled_cycle": first, "first_settled_cycle_oneway": oneway, "test": "repeated-measures ANOVA",
+            "held": all(v <= 4 for v in first.values())}
 
 
 def _trapped(runs: Runs, conditions: Sequence[str] = ORDER) -> dict[str, Any]:
@@ -112,6 +124,22 @@ def _each_pair_differs(across: dict[str, dict[str, Any]]) -> bool:
     return all(any(across[p][pair]["differ"] for p in across) for pair in pairs)
 
 
+def _smaller_n(n_choice: dict[str, np.ndarray], n_curves: dict[str, Any]) -> dict[str, Any]:
+    """Test finding 4 per pair (NF, F): the mean chosen N (Obs2 - Obs1, ANOVA) and the paper's curve criterion."""
+    per_pair = {}
+    for name, (one, two) in PAIRS.items():
+        pair = _pair(n_choice[two], n_choice[one])
+        curve = n_curves[f"{one} vs {two}"]
+        per_pair[name] = {**pair, "mean_obs1": float(n_choice[one].mean()), "mean_obs2": float(n_choice[two].mean()),
+                          "mean_held": bool(pair["diff"] < 0 and pair["p"] < ANOVA_P),
+                          "curve_points": curve["significant"], "curve_held": bool(curve["differ"])}
+    n_obs1 = np.concatenate([n_choice["Obs1NF"], n_choice["Obs1F"]])
+    n_obs2 = np.concatenate([n_choice["Obs2NF"], n_choice["Obs2F"]])
+    pooled = {**_pair(n_obs2, n_obs1), "mean_obs1": float(n_obs1.mean()), "mean_obs2": float(n_obs2.mean())}
+    return {"per_pair": per_pair, "pooled": pooled,
+            "held": all(v["mean_held"] and v["curve_held"] for v in per_pair.values())}
+
+
 def judge_findings(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str, Any]:
     """Test every finding of Section IV-A on ``runs``; returns JSON-ready results with verdicts."""
     curves = _curves(runs, grids)
@@ -119,8 +147,6 @@ def judge_findings(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str
     within1 = _curve_pairs(curves, grids, [("Obs1NF", "Obs1F")])
     p_pair = curve_pair_test(curves["P"]["Obs2NF"], curves["P"]["Obs2F"], list(grids["P"]))
     choice = {p: {c: np.array([mean_choice(r, p, grids[p]) for r in runs[c]]) for c in ORDER} for p in ("N", "P")}
-    n_obs1 = np.concatenate([choice["N"]["Obs1NF"], choice["N"]["Obs1F"]])
-    n_obs2 = np.concatenate([choice["N"]["Obs2NF"], choice["N"]["Obs2F"]])
     differ_params = [p for p in PARAMS if all(v["differ"] for v in across[p].values())]
     return {
         "runs_per_condition": {c: len(runs[c]) for c in ORDER},
@@ -131,11 +157,11 @@ def judge_findings(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str
                                 "held": bool(differ_params),  # strict: one parameter differs in both pairs
                                 "held_per_pair": _each_pair_differs(across)},
         "obs1_f_vs_nf_same": {"per_param": within1,
-                              "held": not any(v["differ"] for d in within1.values() for v in d.values())},
-        "obs2_smaller_n": {**_pair(n_obs2, n_obs1, 60), "mean_obs1": float(n_obs1.mean()),
-                           "mean_obs2": float(n_obs2.mean()), "held": bool(n_obs2.mean() < n_obs1.mean()
-                                                                            and oneway_p([n_obs1, n_obs2]) < ANOVA_P)},
-        "obs2_failures_raise_p": {"curves": p_pair, "mean_p": _pair(choice["P"]["Obs2F"], choice["P"]["Obs2NF"]),
+                              "held": not any(v["differ"] for d in within1.values() for v in d.values()),
+                              "tost": {p: _curve_tost(curves[p]["Obs1NF"], curves[p]["Obs1F"]) for p in PARAMS}},
+        "obs2_smaller_n": _smaller_n(choice["N"], across["N"]),
+        "obs2_failures_raise_p": {"curves": p_pair, "mean_p": _pair(choice["P"]["Obs2F"], choice["P"]["Obs2NF"],
+                                                                    MARGIN_P),
                                   "held": bool(p_pair["differ"] and choice["P"]["Obs2F"].mean()
                                                > choice["P"]["Obs2NF"].mean())},
     }
@@ -148,7 +174,7 @@ def judge_obs2(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str, An
     p_curves = curve_pair_test(frequency_curves(nf, "P", len(grids["P"])), frequency_curves(f, "P", len(grids["P"])),
                                list(grids["P"]))
     mean_p = _pair(np.array([mean_choice(r, "P", grids["P"]) for r in f]),
-                   np.array([mean_choice(r, "P", grids["P"]) for r in nf]))
+                   np.array([mean_choice(r, "P", grids["P"]) for r in nf]), MARGIN_P)
     return {"runs": {c: len(runs[c]) for c in ("Obs2NF", "Obs2F")}, "order": _pair(perf["Obs2NF"], perf["Obs2F"]),
             "trapped": _trapped({"Obs2NF": nf, "Obs2F": f}, ("Obs2NF", "Obs2F")),
             "trials": {c: float(np.mean([r["trials_used"] for r in runs[c]])) for c in ("Obs2NF", "Obs2F")},

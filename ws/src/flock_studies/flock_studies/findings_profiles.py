@@ -8,6 +8,7 @@ The cost weights vary after the fact: rows keep T, D and I. Rows go to a JSON-li
 labels already there are skipped).
 
     flock study findings-profiles --db PAPER.sqlite --experiment findings30 --out ROWS.jsonl
+    flock study findings-profiles --db X.sqlite --experiment X --sets-condition Obs2F --seed 25 --out ROWS.jsonl
 """
 from __future__ import annotations
 
@@ -102,6 +103,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--trials", type=int, default=20)
     p.add_argument("--seed", type=int, default=14)
     p.add_argument("--labels", nargs="+", default=list(VARIANTS))
+    p.add_argument("--sets-condition", help="take every label's sets from this condition (default: the label's own)")
+    p.add_argument("--sets", type=int, default=10, help="the final sets of runs 0..SETS-1 (those finished)")
     a = p.parse_args(argv)
     out = Path(a.out)
     done = {json.loads(line)["label"] for line in out.read_text().splitlines()} if out.exists() else set()
@@ -110,7 +113,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             continue
         t0 = time.time()
         param, cond = VARIANTS[label][:2]
-        rows = profile_rows(label, final_sets(a.db, a.experiment, cond), DEFAULT_GRIDS[param], a.trials, a.seed)
+        cond = a.sets_condition or cond
+        rows = profile_rows(label, final_sets(a.db, a.experiment, cond, a.sets), DEFAULT_GRIDS[param], a.trials,
+                            a.seed)
         with out.open("a") as fh:
             fh.writelines(json.dumps(r) + "\n" for r in rows)
         print(f"{label}: {len(rows)} trials in {time.time() - t0:.0f} s", flush=True)

@@ -1,4 +1,4 @@
-"""Markdown of the findings study (issue 14): verdict tables, curve tests, profiles."""
+"""Markdown of the findings study (issues 14, 25): verdict tables, curve tests, profiles."""
 from __future__ import annotations
 
 from typing import Any, Mapping, Sequence
@@ -8,7 +8,7 @@ import numpy as np
 from flocking_core.optimize.analysis import fmt, table
 
 from .findings_profiles import VARIANTS, WEIGHTS, optimum
-from .findings_stats import mean_ci
+from .findings_stats import holm, mean_ci
 
 __all__ = ["verdict_lines", "curve_lines", "profile_table", "race_table"]
 
@@ -22,27 +22,35 @@ def _ci(pair: dict[str, Any]) -> str:
     return f"{fmt(pair['diff'], 3)} [{fmt(lo, 3)}, {fmt(hi, 3)}]"
 
 
+def _tost(t: dict[str, Any]) -> str:
+    return (f"TOST within +-{fmt(t['margin'], 2)}: p={t['p']:.2g} "
+            f"({'equivalent' if t['equivalent'] else 'not shown'}), no difference larger than {fmt(t['bound'], 2)}")
+
+
 def verdict_lines(res: dict[str, Any]) -> list[str]:
-    """Return the table of findings: statement, test, figures (difference, 95 % CI, p, power), verdict."""
+    """Return the table of findings: statement, test, figures (difference, 95 % CI, p; TOST for the nulls), verdict."""
     n = min(res["runs_per_condition"].values())
     o, rows = res["order"], []
-    figs = "; ".join(f"{k}: {_ci(v)}, p={v['p']:.2g}, power {fmt(v['power_n'], 2)} (30 runs: "
-                     f"{fmt(v['power_30'], 2)})" for k, v in o["pairs"].items())
+    figs = "; ".join(f"{k}: {_ci(v)}, p={v['p']:.2g}" for k, v in o["pairs"].items())
     rows.append(["Obs1NF > Obs1F > Obs2NF > Obs2F after optimisation", "settled performance -C (cycles 4-10), "
                  "one-way ANOVA per adjacent pair", figs, _yes(o["held"]) + ("" if o["all_significant"]
                                                                             else " (order; not every gap p < .01)")])
-    c = res["convergence"]["first_settled_cycle"]
-    rows.append(["stable after 4 cycles", "first cycle c with no difference (ANOVA p >= .01) over cycles c..10",
-                 ", ".join(f"{k}: {v}" for k, v in c.items()), _yes(res["convergence"]["held"])])
+    cv = res["convergence"]
+    rows.append(["stable after 4 cycles", "first cycle c with no difference over cycles c..10: repeated-measures "
+                 "ANOVA (runs paired across cycles, Greenhouse-Geisser, p >= .01); one-way ANOVA in brackets",
+                 ", ".join(f"{k}: {v} ({cv.get('first_settled_cycle_oneway', {}).get(k, '-')})"
+                           for k, v in cv["first_settled_cycle"].items()), _yes(cv["held"])])
     t = res["not_trapped"]["per_condition"]
     rows.append(["the 1-D search is not trapped in local minima", "runs with settled cost > 2 x the median",
                  ", ".join(f"{k}: {v['trapped_runs'] or 'none'} (worst {fmt(v['worst_cost'], 3)}, median "
                            f"{fmt(v['median_cost'], 3)})" for k, v in t.items()), _yes(res["not_trapped"]["held"])])
     s = res["obs2_smaller_n"]
-    rows.append(["Obs2 prefers smaller N", "mean chosen N per run (cycles 4-10), Obs2 runs vs Obs1 runs, ANOVA",
-                 f"Obs2 - Obs1: {_ci(s)}, p={s['p']:.2g}, power {fmt(s['power_n'], 2)} (30 runs: "
-                 f"{fmt(s['power_30'], 2)}), 80 %-power difference "
-                 f"{fmt(s['mdd_80'], 2)}", _yes(s["held"])])
+    figs = "; ".join(f"{k}: Obs2 - Obs1 mean N {_ci(v)}, p={v['p']:.2g}; N curve points {v['curve_points'] or 'none'}"
+                     for k, v in s["per_pair"].items())
+    rows.append(["Obs2 prefers smaller N", "per pair (NF, F): mean chosen N per run (cycles 4-10), ANOVA; the "
+                 "paper's curve criterion for N", figs, "; ".join(
+                     f"{k}: mean {_yes(v['mean_held'])}, curves {_yes(v['curve_held'])}"
+                     for k, v in s["per_pair"].items())])
     a = res["obs1_vs_obs2_curves"]
     counts = "; ".join(f"{p}: " + "/".join(str(len(v["significant"])) for v in d.values())
                        for p, d in a["per_param"].items())
@@ -50,21 +58,26 @@ def verdict_lines(res: dict[str, Any]) -> list[str]:
                  "and Obs1F-Obs2F", f"significant points (NF/F pair): {counts}",
                  f"strict (one parameter, both pairs): {_yes(a['held'])}; each pair some parameter: "
                  f"{_yes(a['held_per_pair'])}"])
-    w = res["obs1_f_vs_nf_same"]["per_param"]
-    rows.append(["Obs1 curves do not differ between F and NF", "pointwise ANOVA, Obs1NF-Obs1F",
-                 "; ".join(f"{p}: {len(next(iter(d.values()))['significant'])}" for p, d in w.items()),
-                 _yes(res["obs1_f_vs_nf_same"]["held"])])
+    w = res["obs1_f_vs_nf_same"]
+    tost = w.get("tost", {})
+    rows.append(["Obs1 curves do not differ between F and NF", "pointwise ANOVA, Obs1NF-Obs1F; TOST of every point",
+                 "; ".join(f"{p}: {len(next(iter(d.values()))['significant'])}"
+                           + (f" (bound {fmt(tost[p]['bound'], 2)})" if p in tost else "")
+                           for p, d in w["per_param"].items()),
+                 _yes(w["held"]) + (f"; equivalent within +-{fmt(next(iter(tost.values()))['margin'], 2)} at every "
+                                    f"point of {sum(v['equivalent'] for v in tost.values())}/{len(tost)} parameters"
+                                    if tost else "")])
     f = res["obs2_failures_raise_p"]
     cv, mp = f["curves"], f["mean_p"]
     rows.append(["Obs2: failures make a high P optimal", "pointwise ANOVA of the P curves Obs2NF-Obs2F; mean chosen P",
-                 f"significant points {len(cv['significant'])}/7 (criterion power {fmt(cv['power_n'], 2)}, at 30 runs "
-                 f"{fmt(cv['power_30'], 2)}); mean P F - NF {_ci(mp)}, p={mp['p']:.2g}", _yes(f["held"])])
+                 f"significant points {len(cv['significant'])}/7; mean P F - NF {_ci(mp)}, p={mp['p']:.2g}"
+                 + (f"; {_tost(mp['tost'])}" if "tost" in mp else ""), _yes(f["held"])])
     head = ["finding (Section IV-A)", "test", "figures", "verdict"]
     return [f"Fewest runs in a condition: {n}.", ""] + table(head, rows)
 
 
 def curve_lines(res: dict[str, Any]) -> list[str]:
-    """Return per parameter and pair the curve test: significant points, largest effect, power, detectable size."""
+    """Return per parameter and pair the curve test: significant points and the largest effect."""
     rows = []
     blocks = [res["obs1_vs_obs2_curves"]["per_param"], res["obs1_f_vs_nf_same"]["per_param"]]
     for block in blocks:
@@ -72,22 +85,24 @@ def curve_lines(res: dict[str, Any]) -> list[str]:
             for pair, v in d.items():
                 lo, hi = v["max_ci"]
                 rows.append([p, pair, len(v["significant"]), fmt(v["max_point"], 3),
-                             f"{fmt(v['max_diff'], 2)} [{fmt(lo, 2)}, {fmt(hi, 2)}]", fmt(v["max_f"], 2),
-                             fmt(v["power_n"], 2), fmt(v["power_30"], 2), fmt(v["mdd_80"], 2)])
+                             f"{fmt(v['max_diff'], 2)} [{fmt(lo, 2)}, {fmt(hi, 2)}]", fmt(v["max_f"], 2)])
     v = res["obs2_failures_raise_p"]["curves"]
     lo, hi = v["max_ci"]
     rows.append(["P", "Obs2NF vs Obs2F", len(v["significant"]), fmt(v["max_point"], 3),
-                 f"{fmt(v['max_diff'], 2)} [{fmt(lo, 2)}, {fmt(hi, 2)}]", fmt(v["max_f"], 2), fmt(v["power_n"], 2),
-                 fmt(v["power_30"], 2), fmt(v["mdd_80"], 2)])
+                 f"{fmt(v['max_diff'], 2)} [{fmt(lo, 2)}, {fmt(hi, 2)}]", fmt(v["max_f"], 2)])
     return table(["param", "pair", "significant points", "largest-effect point", "frequency difference there "
-                  "[95 % CI]", "Cohen's f", "power of '> 1 point' (these runs)", "same, 30 runs",
-                  "frequency difference one point detects (80 %)"], rows)
+                  "[95 % CI]", "Cohen's f"], rows)
 
 
 def profile_table(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str]],
                   grids: Mapping[str, Sequence[float]]) -> list[str]:
-    """Return, per pair of profiles (NF label, F label) and cost weights, the optimum's shift F - NF."""
+    """Return, per pair of profiles (NF label, F label) and cost weights, the optimum's shift F - NF.
+
+    Each shift is tested against 0 over the sets (one-sample t test) and the p-values are Holm-adjusted over the
+    table (every pair and weighting: one family).
+    """
     by: dict[str, list[dict[str, Any]]] = {}
+    pvals: list[float] = []
     for r in rows:
         by.setdefault(r["label"], []).append(r)
     out = []
@@ -100,16 +115,29 @@ def profile_table(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str
         for wname, w in WEIGHTS.items():
             ia, ma = optimum(by[a], n_sets, grid.size, w)
             ib, mb = optimum(by[b], n_sets, grid.size, w)
-            d, lo, hi = mean_ci(grid[ib] - grid[ia])
+            shift = grid[ib] - grid[ia]
+            d, lo, hi = mean_ci(shift)
+            pvals.append(_shift_p(shift))
             out.append([f"{a} -> {b}", wname, fmt(float(grid[ia].mean()), 3), fmt(float(grid[ib].mean()), 3),
                         f"{fmt(d, 2)} [{fmt(lo, 2)}, {fmt(hi, 2)}]",
                         fmt(float(grid[int(np.argmin(ma.mean(0)))]), 3),
                         fmt(float(grid[int(np.argmin(mb.mean(0)))]), 3),
                         fmt(float(np.mean([r["completed"] for r in by[a]])), 2),
                         fmt(float(np.mean([r["completed"] for r in by[b]])), 2)])
+    for row, p, adj in zip(out, pvals, holm(pvals)):
+        row[5:5] = [f"{p:.2g}", f"{adj:.2g}" + (" *" if adj < 0.05 else "")]
     return table(["profiles", "cost weights", "mean best value (first)", "mean best value (second)",
-                  "shift [95 % CI] over sets", "best of the mean curve (first)", "(second)",
-                  "completed (first)", "(second)"], out)
+                  "shift [95 % CI] over sets", "p (t test)", f"Holm p ({len(pvals)} tests)",
+                  "best of the mean curve (first)", "(second)", "completed (first)", "(second)"], out)
+
+
+def _shift_p(shift: np.ndarray) -> float:
+    """Return the two-sided one-sample t test p of shifts (1 when they are all equal to 0, 0 when all equal)."""
+    from scipy.stats import ttest_1samp
+
+    if np.all(shift == shift[0]):
+        return 1.0 if shift[0] == 0 else 0.0
+    return float(ttest_1samp(shift, 0.0).pvalue)
 
 
 def race_table(rows: Sequence[dict[str, Any]]) -> list[str]:

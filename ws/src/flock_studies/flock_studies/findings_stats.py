@@ -4,7 +4,9 @@ The paper tests its frequency-curve findings by pointwise one-way ANOVA (p < .01
 curves different when more than one design point is significant. These helpers give, beside that
 count, the effect size at each point (Cohen's f), the power a given number of runs per condition
 has to find it, the smallest effect it finds with 80 % power, the chance that the "> 1 significant
-point" criterion fires (points taken as independent), and Welch confidence intervals.
+point" criterion fires (points taken as independent), and Welch confidence intervals. For the null findings an
+equivalence test (TOST: "no difference larger than a margin"); for convergence a repeated-measures ANOVA (the same
+runs at every cycle); Holm's adjustment for a family of tests (issue 25).
 """
 from __future__ import annotations
 
@@ -15,7 +17,8 @@ import numpy as np
 
 from flocking_core.optimize.analysis import ANOVA_P, oneway_p
 
-__all__ = ["anova_power", "min_detectable_f", "cohens_f", "welch_ci", "mean_ci", "at_least_power", "curve_pair_test"]
+__all__ = ["anova_power", "min_detectable_f", "cohens_f", "welch_ci", "mean_ci", "at_least_power", "curve_pair_test",
+           "tost", "rm_anova", "first_settled_rm", "holm"]
 
 
 def anova_power(f: float, k: int, n: int, alpha: float = ANOVA_P) -> float:
@@ -121,3 +124,80 @@ def curve_pair_test(a: np.ndarray, b: np.ndarray, values: Sequence[float], alpha
         "power_30": at_least_power([anova_power(f, 2, 30, alpha) for f in finite]),
         "mdd_80": 2.0 * min_detectable_f(2, n, alpha) * pooled_sd,
     }
+
+def tost(a: np.ndarray, b: np.ndarray, margin: float, alpha: float = 0.05) -> dict:
+    """Return the TOST of mean(a) - mean(b) within +-``margin`` (Welch): p, equivalent, and the supported bound.
+
+    ``bound`` is the smallest margin equivalence would be shown at (the largest end of the 1 - 2 alpha interval in
+    absolute value): "no difference larger than ``bound``".
+    """
+    from scipy.stats import t as t_dist
+
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    diff = float(a.mean() - b.mean())
+    va, vb = a.var(ddof=1) / a.size, b.var(ddof=1) / b.size
+    se = math.sqrt(va + vb)
+    if se <= 1e-15:
+        inside = abs(diff) < margin
+        return {"diff": diff, "margin": margin, "p": 0.0 if inside else 1.0, "equivalent": inside, "bound": abs(diff),
+                "ci90": (diff, diff)}
+    dof = (va + vb) ** 2 / (va * va / (a.size - 1) + vb * vb / (b.size - 1))
+    p_low = float(t_dist.sf((diff + margin) / se, dof))  # H0: diff <= -margin
+    p_high = float(t_dist.cdf((diff - margin) / se, dof))  # H0: diff >= +margin
+    half = float(t_dist.ppf(1.0 - alpha, dof)) * se
+    p = max(p_low, p_high)
+    return {"diff": diff, "margin": margin, "p": p, "equivalent": p < alpha, "bound": abs(diff) + half,
+            "ci90": (diff - half, diff + half)}
+
+
+def rm_anova(m: np.ndarray) -> dict[str, float]:
+    """Return the repeated-measures ANOVA of ``m`` (subjects x levels).
+
+    F, its degrees of freedom, p (sphericity assumed) and the Greenhouse-Geisser p (epsilon from the levels'
+    covariance).
+    """
+    from scipy.stats import f as f_dist
+
+    m = np.asarray(m, dtype=float)
+    n, k = m.shape
+    grand = m.mean()
+    ss_levels = n * float(((m.mean(axis=0) - grand) ** 2).sum())
+    ss_subjects = k * float(((m.mean(axis=1) - grand) ** 2).sum())
+    ss_total = float(((m - grand) ** 2).sum())
+    ss_error = ss_total - ss_levels - ss_subjects
+    df1, df2 = k - 1, (k - 1) * (n - 1)
+    if ss_error <= 1e-15 * max(ss_total, 1.0):
+        p = 1.0 if ss_levels <= 1e-15 else 0.0
+        return {"F": math.inf if p == 0.0 else 0.0, "df1": df1, "df2": df2, "p": p, "p_gg": p, "eps_gg": 1.0}
+    F = (ss_levels / df1) / (ss_error / df2)
+    cov = np.cov(m, rowvar=False)
+    centre = np.eye(k) - 1.0 / k
+    dc = centre @ cov @ centre
+    eps = float(np.trace(dc) ** 2 / ((k - 1) * np.sum(dc * dc))) if np.sum(dc * dc) > 0 else 1.0
+    eps = min(max(eps, 1.0 / (k - 1)), 1.0)
+    return {"F": F, "df1": df1, "df2": df2, "p": float(f_dist.sf(F, df1, df2)),
+            "p_gg": float(f_dist.sf(F, df1 * eps, df2 * eps)), "eps_gg": eps}
+
+
+def first_settled_rm(m: np.ndarray, alpha: float = 0.01) -> int:
+    """Return the first cycle c from which the repeated-measures ANOVA over cycles c..last finds no difference.
+
+    ``m``: runs x cycles 0..last; no difference = Greenhouse-Geisser p >= ``alpha``; the last cycle if none.
+    """
+    cycles = m.shape[1] - 1
+    for c in range(1, cycles):
+        if rm_anova(m[:, c:])["p_gg"] >= alpha:
+            return c
+    return cycles
+
+
+def holm(ps: Sequence[float]) -> list[float]:
+    """Return Holm's adjusted p-values (same order as ``ps``)."""
+    order = sorted(range(len(ps)), key=lambda i: ps[i])
+    m = len(ps)
+    out = [0.0] * m
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * ps[i]))
+        out[i] = running
+    return out

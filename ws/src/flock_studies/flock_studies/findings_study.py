@@ -3,7 +3,11 @@
 ``write_findings`` reads a results store of the paper experiment (``flock optimize``), tests every finding for
 each requested number of runs per condition, compares the trap-escape race with the paper's method on the same
 seeds, summarises the cost profiles of the modelling variants, and writes ``OUT/findings.md`` (tables),
-``OUT/findings.json`` (the figures behind them) and PNG figures. ``flock study findings`` is its front door.
+``OUT/findings.json`` (the figures behind them) and PNG figures. Issue 25 adds the trap's cost landscape and the
+race that walked into it, the paper's cost against ``task.timeout_cost: distance_to_goal`` (the paper method's and
+the escape race's per-run rows from their stores, or from an earlier findings.json), and variant stores (e.g. the
+deep barrier); ``--report`` names the output files (``OUT/REPORT.md``, ``.json``) so that such a report does not
+overwrite one made from other stores. ``flock study findings`` is its front door.
 """
 from __future__ import annotations
 
@@ -63,13 +67,16 @@ def _profiles(path: str, out: Path, data: dict[str, Any]) -> list[str]:
 
     rows = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
     labels = sorted({r["label"] for r in rows})
-    data["profile_labels"] = labels
+    tag = "" if Path(path).name == "profiles.jsonl" else f"_{Path(path).stem}"  # the first study's file keeps its names
+    data[f"profile_labels{tag}"] = labels
     pairs = [("P obs2 NF", "P obs2 F"), ("P obs2 NF", "P obs2 F x4"), ("P deep NF", "P deep F"),
              ("P near NF", "P near F"), ("P dither NF", "P dither F"), ("N obs1 NF", "N obs2 NF"),
              ("N obs1 F", "N obs2 F"), ("P obs2 NF", "P deep NF"), ("P obs2 NF", "P near NF")]
     grids = {k: tuple(v) for k, v in DEFAULT_GRIDS.items()}
-    fig_profiles(rows, [x for x in labels if x.startswith("P")], grids["P"], out / "findings_profiles_P.png")
-    fig_profiles(rows, [x for x in labels if x.startswith("N")], grids["N"], out / "findings_profiles_N.png")
+    for param in ("P", "N"):
+        mine = [x for x in labels if x.startswith(param)]
+        if mine:
+            fig_profiles(rows, mine, grids[param], out / f"findings_profiles{tag}_{param}.png")
     return profile_table(rows, pairs, grids)
 
 
@@ -81,7 +88,7 @@ def _variant(db: str, experiment: str, data: dict[str, Any]) -> list[str]:
 
     res = judge_obs2(load_runs(db, experiment, 1000), {k: tuple(v) for k, v in DEFAULT_GRIDS.items()})
     data[f"variant_{experiment}"] = res
-    o, pc, mp = res["order"], res["p_curves"], res["mean_p"]
+    o, pc, mp, eq = res["order"], res["p_curves"], res["mean_p"], res["mean_p"]["tost"]
     return [f"## Variant experiment {experiment} (Obs2 only)", "",
             f"Runs: {res['runs']}; optimisation trials per run: " + ", ".join(f"{c} {fmt(v, 5)}" for c, v in
                                                                          res["trials"].items()) +
@@ -90,8 +97,38 @@ def _variant(db: str, experiment: str, data: dict[str, Any]) -> list[str]:
             f"p={o['p']:.2g}. Trapped runs: " + ", ".join(f"{c}: {v['trapped_runs'] or 'none'}" for c, v in
                                                           res["trapped"]["per_condition"].items()) + ".",
             f"P curves Obs2NF vs Obs2F: significant points {pc['significant']}; mean chosen P F - NF "
-            f"{fmt(mp['diff'], 3)} [{fmt(mp['ci'][0], 3)}, {fmt(mp['ci'][1], 3)}], p={mp['p']:.2g}; "
+            f"{fmt(mp['diff'], 3)} [{fmt(mp['ci'][0], 3)}, {fmt(mp['ci'][1], 3)}], p={mp['p']:.2g} (TOST within "
+            f"+-{fmt(eq['margin'], 2)}: p={eq['p']:.2g}, no shift larger than {fmt(eq['bound'], 2)}); "
             f"failures raise P: {'held' if res['failures_raise_p'] else 'not held'}.", ""]
+
+
+def _trap(args: argparse.Namespace, data: dict[str, Any]) -> list[str]:
+    """Return the Markdown of the trap's landscape (``--trap``) and of the race that chose it (``--trap-db``)."""
+    from flock_studies.findings_trap import first_race, trap_lines
+
+    land = json.loads(Path(args.trap).read_text()) if args.trap else None
+    race = first_race(args.trap_db, args.experiment, "Obs2F", args.trap_run) if args.trap_db else None
+    data["trap"] = {"landscape": land, "first_race": race}
+    if land is None:
+        return []
+    return ["## Why the paper's race traps (Obs2F)", ""] + trap_lines(land, race) + [""]
+
+
+def _timeout_cost(args: argparse.Namespace, data: dict[str, Any]) -> list[str]:
+    """Return the Markdown comparing ``task.timeout_cost: distance_to_goal`` with the paper's cost (and escape)."""
+    from flock_studies.findings_timeout import compare_costs, paper_cost_rows, rows_from_json, timeout_lines
+
+    db, name = args.timeout_db
+    methods = rows_from_json(args.earlier, "Obs2F") if args.earlier else {}
+    if args.db:
+        methods["paper"] = paper_cost_rows(args.db, args.experiment, "Obs2F")
+    if args.escape_db:
+        methods["escape"] = paper_cost_rows(args.escape_db, args.escape_experiment, "Obs2F")
+    methods["distance_to_goal"] = paper_cost_rows(db, name, "Obs2F")
+    cmp = compare_costs(methods)
+    data["timeout_cost_Obs2F"] = cmp
+    return ["## A cost that does not reward standing still (task.timeout_cost: distance_to_goal)", ""] + \
+        timeout_lines(cmp, "Obs2F") + [""]
 
 
 def write_findings(args: argparse.Namespace) -> int:
@@ -100,21 +137,28 @@ def write_findings(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     data: dict[str, Any] = {}
     lines = ["## Findings (generated by flock study findings)", ""]
-    lines += _findings(args.db, args.experiment, args.runs, out, data)
-    if args.escape_db:
+    if args.db and not args.timeout_db:
+        lines += _findings(args.db, args.experiment, args.runs, out, data)
+    lines += _trap(args, data)
+    if args.timeout_db:
+        lines += _timeout_cost(args, data)
+    elif args.escape_db:
         lines += ["## Trap-escape race against the paper's method", ""]
         lines += _escape(args.db, args.experiment, args.escape_db, args.escape_experiment, out, data)
-    if args.profiles and Path(args.profiles).exists():
-        lines += ["## Cost profiles of the modelling variants", ""] + _profiles(args.profiles, out, data)
+    for path in args.profiles or []:
+        if Path(path).exists():
+            lines += [f"## Cost profiles of the modelling variants ({Path(path).name})", ""]
+            lines += _profiles(path, out, data)
     if args.races and Path(args.races).exists():
         from flock_studies.findings_report import race_table
 
         rows = json.loads(Path(args.races).read_text())
         data["races"] = rows
         lines += ["## The eta-rule readings at the race level (P at the Obs2NF final sets)", ""] + race_table(rows)
-    if args.variant:
-        lines += _variant(args.variant[0], args.variant[1], data)
-    (out / "findings.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    (out / "findings.json").write_text(json.dumps(data, indent=1, default=float) + "\n", encoding="utf-8")
-    print(f"wrote {out / 'findings.md'}, {out / 'findings.json'} and figures")
+    for db, name in args.variant or []:
+        lines += _variant(db, name, data)
+    report = getattr(args, "report", "findings")
+    (out / f"{report}.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    (out / f"{report}.json").write_text(json.dumps(data, indent=1, default=float) + "\n", encoding="utf-8")
+    print(f"wrote {out / f'{report}.md'}, {out / f'{report}.json'} and figures")
     return 0

@@ -16,8 +16,12 @@ from flock_studies.findings_stats import (
     at_least_power,
     cohens_f,
     curve_pair_test,
+    first_settled_rm,
+    holm,
     mean_ci,
     min_detectable_f,
+    rm_anova,
+    tost,
     welch_ci,
 )
 from flocking_core.ld.params import DEFAULT_GRIDS
@@ -45,6 +49,39 @@ def test_intervals_effects_and_the_criterion_power():
     assert at_least_power([0.5, 0.5]) == pytest.approx(0.25)
     assert at_least_power([1.0, 1.0, 0.0]) == pytest.approx(1.0)
     assert at_least_power([0.5, 0.5, 0.5], m=1) == pytest.approx(0.875)
+
+
+def test_tost_is_two_one_sided_welch_tests():
+    from scipy.stats import ttest_ind
+
+    rng = np.random.default_rng(4)
+    a, b = rng.normal(0.1, 1.0, 30), rng.normal(0.0, 1.5, 25)
+    t = tost(a, b, 0.8)
+    low = ttest_ind(a + 0.8, b, equal_var=False, alternative="greater").pvalue
+    high = ttest_ind(a - 0.8, b, equal_var=False, alternative="less").pvalue
+    assert t["p"] == pytest.approx(max(low, high))
+    lo, hi = t["ci90"]
+    assert t["equivalent"] == (-0.8 < lo and hi < 0.8) and t["bound"] == pytest.approx(max(-lo, hi))
+    assert not tost(a, b, 0.05)["equivalent"]  # a margin far inside the noise is not shown
+
+
+def test_repeated_measures_anova_is_the_paired_test():
+    from scipy.stats import ttest_rel
+
+    rng = np.random.default_rng(5)
+    runs = rng.normal(0.0, 3.0, (12, 1))  # large differences between runs, small ones between cycles
+    m = runs + np.array([0.0, 0.3]) + rng.normal(0.0, 0.2, (12, 2))
+    r = rm_anova(m)
+    t = ttest_rel(m[:, 1], m[:, 0])
+    assert r["F"] == pytest.approx(t.statistic ** 2) and r["p"] == pytest.approx(t.pvalue)
+    assert r["eps_gg"] == pytest.approx(1.0) and r["p_gg"] == pytest.approx(r["p"])
+    cycles = runs + np.concatenate([[5.0], np.zeros(10)]) + rng.normal(0.0, 0.2, (12, 11))
+    assert first_settled_rm(cycles) == 1  # a paired test sees the runs' own levels: stable from cycle 1
+
+
+def test_holm_adjusts_step_down():
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm([0.5]) == [0.5] and holm([0.2, 0.9]) == pytest.approx([0.4, 0.9])
 
 
 def test_curve_pair_test_needs_more_than_one_significant_point():
@@ -86,6 +123,8 @@ def test_verdicts_on_synthetic_runs():
     assert res["convergence"]["held"]
     assert res["not_trapped"]["held"]
     assert res["obs2_smaller_n"]["held"]
+    assert all(v["mean_held"] and v["curve_held"] for v in res["obs2_smaller_n"]["per_pair"].values())
+    assert res["obs1_f_vs_nf_same"]["tost"]["N"]["margin"] == 0.2 and "tost" in res["obs2_failures_raise_p"]["mean_p"]
     assert "N" in res["obs1_vs_obs2_curves"]["differ_in_both_pairs"]
     json.dumps(res, default=float)
     trapped = judge_findings(fake_runs(trap=True), GRIDS)

@@ -1,0 +1,38 @@
+# paper.yaml with 30 runs per condition (issue 14, docs/FINDINGS.md): the same seed, so runs 0-9 are the
+# paper experiment's runs trial for trial (--runs 10 selects them).
+name: deep10
+description: findings30 in the deep-barrier world obs2_deep (1.8 m arms), Obs2 NF and F, 10 runs (issue 25 item 4).
+seed: 20070410            # experiment seed: every trial seed and initial set derives from it
+runs: 10
+timeout: 600.0            # s of simulated time per trial (SPEC section 3)
+
+optimizer:
+  cycles: 10              # cycles per run (cycle 0 = the random initial set)
+  # eta: eq. 9 applied literally (race.py): with y = -C < 0, (1 - eta)*P_max = P_max + eta*|P_max|, so a
+  # point goes once its gap to the best, P_max - mean_i, exceeds D - eta*|P_max|, and the race ends (best
+  # mean) as soon as D < eta*|P_max| (every other point goes at once; at D = eta*|P_max| all but exact ties).
+  # It is not "stop once the rest are within 5 % of the best" (that reading is optimizer.eta_rule: intent).
+  eta: 0.05
+  gamma: 0.05             # significance of the Tukey HSD critical difference
+  epsilon: 10             # iterations before the first elimination test (tests once j > epsilon)
+  # Iteration cap for ties (not in the paper); a capped race picks the best mean and is reported.
+  # Measured in the full experiment (docs/paper_report, "How the races ended"): the eta rule ends most
+  # heavy-tailed and D stays at 0.3-0.6 x |P_max|.
+  max_iterations: 30
+  eval_trials: 30         # trials of the per-cycle evaluation
+
+# theta: failure probability per robot per failure period (1 s). "F" = the F condition's
+# documented default, flocking_core.trial.task.F_DEFAULT_THETA (0.005); 0 = no failures (NF).
+conditions:
+  - {name: Obs2NF, world: obs2_deep.yaml, theta: 0.0}
+  - {name: Obs2F,  world: obs2_deep.yaml, theta: F}
+
+# Results do not depend on these; they only shape the batches. lookahead auto: after epsilon a race
+# asks ceil(8 / racing runs) iterations at once (speculative): a lone run (flock bench optimize)
+# asks 8 and still fills the engine (~3-8 % wasted trials), the full experiment asks 1.
+runner: {lookahead: auto, chunk_size: 2048}
+
+# Design grids: flocking_core.ld.params.DEFAULT_GRIDS (linear within PARAM_BOUNDS; N = 0..9).
+# Override one parameter with a list or a linear {min, max, points}, e.g.
+# grids:
+#   P: {min: 0.1, max: 3.0, points: 7}
