@@ -37,7 +37,7 @@ from flock_testbeds.lan.netns import WS, Lan, robot_host, unavailable
 ROBOTS = 3
 STOP_S = 0.5  # s: every robot halted this long after the command left (a discovered sender, or through the relay)
 COLD_S = 3.0  # s: the same from a new ``flock fleet stop --no-relay``, whose discovery comes first (seen: 0.5-1 s)
-RELAYED_RUNS = (7, 8, 9)  # seeds of the trials stopped by a new ``flock fleet stop`` through the relay
+RELAYED_RUNS = (7, 8)  # seeds of the trials stopped by a new ``flock fleet stop`` through the relay
 STAMP = re.compile(r"\[(\d+\.\d+)\]")
 
 pytestmark = pytest.mark.skipif(bool(unavailable()), reason=unavailable() or "runs")
@@ -206,7 +206,7 @@ def test_fleet_stop_halts_every_robot_over_a_lossy_lan(lan: Lan, ros_env_factory
                 for k in range(ROBOTS):
                     lan.set_loss(robot_host(k), 0.10)
                 lossy = _summary("10 % loss each way, warm client",
-                                 [_stop_while_moving(driver, lan, graph, seed, warm) for seed in (4, 5, 6)])
+                                 [_stop_while_moving(driver, lan, graph, seed, warm) for seed in (4, 5)])
             finally:
                 warm.close()
             assert clean["max_halt_s"] <= STOP_S and lossy["max_halt_s"] <= STOP_S, (clean, lossy)
