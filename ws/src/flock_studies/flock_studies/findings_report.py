@@ -1,6 +1,7 @@
 """Markdown of the findings study (issues 14, 25): verdict tables, curve tests, profiles."""
 from __future__ import annotations
 
+import math
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -98,8 +99,9 @@ def profile_table(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str
                   grids: Mapping[str, Sequence[float]]) -> list[str]:
     """Return, per pair of profiles (NF label, F label) and cost weights, the optimum's shift F - NF.
 
-    Each shift is tested against 0 over the sets (one-sample t test) and the p-values are Holm-adjusted over the
-    table (every pair and weighting: one family).
+    Each shift is tested against 0 over the sets (one-sample t test); the failure shifts (an "NF" profile against an
+    "F" one of the same variant, every weighting) are one family, Holm-adjusted together (the environment shifts,
+    e.g. obs2 against deep, are not in it).
     """
     by: dict[str, list[dict[str, Any]]] = {}
     pvals: list[float] = []
@@ -117,18 +119,26 @@ def profile_table(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str
             ib, mb = optimum(by[b], n_sets, grid.size, w)
             shift = grid[ib] - grid[ia]
             d, lo, hi = mean_ci(shift)
-            pvals.append(_shift_p(shift))
+            pvals.append(_shift_p(shift) if _failure_pair(a, b) else math.nan)
             out.append([f"{a} -> {b}", wname, fmt(float(grid[ia].mean()), 3), fmt(float(grid[ib].mean()), 3),
                         f"{fmt(d, 2)} [{fmt(lo, 2)}, {fmt(hi, 2)}]",
                         fmt(float(grid[int(np.argmin(ma.mean(0)))]), 3),
                         fmt(float(grid[int(np.argmin(mb.mean(0)))]), 3),
                         fmt(float(np.mean([r["completed"] for r in by[a]])), 2),
                         fmt(float(np.mean([r["completed"] for r in by[b]])), 2)])
-    for row, p, adj in zip(out, pvals, holm(pvals)):
-        row[5:5] = [f"{p:.2g}", f"{adj:.2g}" + (" *" if adj < 0.05 else "")]
+    family = [p for p in pvals if not math.isnan(p)]
+    adjusted = iter(holm(family))
+    for row, p in zip(out, pvals):
+        adj = math.nan if math.isnan(p) else next(adjusted)
+        row[5:5] = ["-", "-"] if math.isnan(p) else [f"{p:.2g}", f"{adj:.2g}" + (" *" if adj < 0.05 else "")]
     return table(["profiles", "cost weights", "mean best value (first)", "mean best value (second)",
-                  "shift [95 % CI] over sets", "p (t test)", f"Holm p ({len(pvals)} tests)",
+                  "shift [95 % CI] over sets", "p (t test)", f"Holm p ({len(family)} failure-shift tests)",
                   "best of the mean curve (first)", "(second)", "completed (first)", "(second)"], out)
+
+
+def _failure_pair(a: str, b: str) -> bool:
+    """Tell whether profiles ``a`` -> ``b`` are one variant without and with failures ("P deep NF" -> "P deep F")."""
+    return a.endswith(" NF") and b.startswith(a[:-3] + " F")
 
 
 def _shift_p(shift: np.ndarray) -> float:

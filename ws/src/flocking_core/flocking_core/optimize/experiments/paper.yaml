@@ -42,3 +42,8 @@ runner: {lookahead: auto, chunk_size: 2048}
 # Override one parameter with a list or a linear {min, max, points}, e.g.
 # grids:
 #   P: {min: 0.1, max: 3.0, points: 7}
+
+# The cost of a timed-out trial (issue 25): paper = eq. 1 alone (T = the timeout, the default);
+# distance_to_goal adds alpha * timeout * R / R0, the robots' remaining share of the way to B
+# (optimize/README.md, docs/FINDINGS.md).
+# task: {timeout_cost: paper}
