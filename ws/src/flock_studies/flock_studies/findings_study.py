@@ -116,7 +116,15 @@ def _trap(args: argparse.Namespace, data: dict[str, Any]) -> list[str]:
 
 def _timeout_cost(args: argparse.Namespace, data: dict[str, Any]) -> list[str]:
     """Return the Markdown comparing ``task.timeout_cost: distance_to_goal`` with the paper's cost (and escape)."""
-    from flock_studies.findings_timeout import compare_costs, paper_cost_rows, rows_from_json, timeout_lines
+    from flock_studies.findings_timeout import (
+        compare_costs,
+        convergence,
+        cycle_costs,
+        paper_cost_rows,
+        rows_from_json,
+        timeout_lines,
+    )
+    from flocking_core.optimize.analysis import fmt
 
     db, name = args.timeout_db
     methods = rows_from_json(args.earlier, "Obs2F") if args.earlier else {}
@@ -126,9 +134,14 @@ def _timeout_cost(args: argparse.Namespace, data: dict[str, Any]) -> list[str]:
         methods["escape"] = paper_cost_rows(args.escape_db, args.escape_experiment, "Obs2F")
     methods["distance_to_goal"] = paper_cost_rows(db, name, "Obs2F")
     cmp = compare_costs(methods)
-    data["timeout_cost_Obs2F"] = cmp
+    conv = convergence(cycle_costs(db, name, "Obs2F"))
+    data["timeout_cost_Obs2F"] = {**cmp, "convergence": conv}
     return ["## A cost that does not reward standing still (task.timeout_cost: distance_to_goal)", ""] + \
-        timeout_lines(cmp, "Obs2F") + [""]
+        timeout_lines(cmp, "Obs2F") + [
+            f"Convergence of the distance_to_goal runs ({conv['runs']} runs, the paper's cost per cycle "
+            f"{', '.join(fmt(x, 3) for x in conv['mean_cost_per_cycle'])}): stable from cycle "
+            f"{conv['first_settled_rm']} by the repeated-measures ANOVA (runs paired across cycles, Greenhouse-"
+            f"Geisser, p >= .01), from cycle {conv['first_settled_oneway']} by the one-way ANOVA.", ""]
 
 
 def write_findings(args: argparse.Namespace) -> int:

@@ -17,7 +17,7 @@ import numpy as np
 from .findings_escape import run_row
 from .findings_stats import mean_ci
 
-__all__ = ["paper_cost_rows", "rows_from_json", "compare_costs", "timeout_lines"]
+__all__ = ["paper_cost_rows", "cycle_costs", "convergence", "rows_from_json", "compare_costs", "timeout_lines"]
 
 
 def paper_cost_rows(db: str, experiment: str, condition: str) -> dict[int, dict[str, Any]]:
@@ -37,6 +37,38 @@ def paper_cost_rows(db: str, experiment: str, condition: str) -> dict[int, dict[
             out[int(r["run"])] = {**row, "cost": float(np.mean(paper)), "cost_own": row["cost"],
                                   "params": r["cycles"][-1]["params"]}
     return out
+
+
+def cycle_costs(db: str, experiment: str, condition: str) -> np.ndarray:
+    """Return the finished runs' paper cost (eq. 1 over each cycle's evaluation trials): runs x cycles 0..last."""
+    from flocking_core.optimize.store import ResultStore
+    from flocking_core.trial.task import CostWeights
+
+    w = CostWeights()
+    with ResultStore(db, readonly=True) as store:
+        done = sorted(int(r["run"]) for r in store.runs(experiment, method="race")
+                      if r["condition"] == condition and r["done"])
+        ev = [t for t in store.trials(experiment, condition=condition, method="race", phase="eval") if t["run"] in done]
+    cycles = 1 + max(t["cycle"] for t in ev)
+    total, count = np.zeros((len(done), cycles)), np.zeros((len(done), cycles))
+    index = {r: i for i, r in enumerate(done)}
+    for t in ev:
+        total[index[t["run"]], t["cycle"]] += w.alpha * t["T"] + w.beta * t["D"] + w.gamma * t["I"]
+        count[index[t["run"]], t["cycle"]] += 1
+    return total / np.maximum(count, 1)
+
+
+def convergence(costs: np.ndarray) -> dict[str, Any]:
+    """Return the first settled cycle by the repeated-measures ANOVA (Greenhouse-Geisser) and by the one-way one."""
+    from flocking_core.optimize.analysis import ANOVA_P, oneway_p
+
+    from .findings_stats import first_settled_rm
+
+    last = costs.shape[1] - 1
+    oneway = next((c for c in range(1, last) if oneway_p([costs[:, k] for k in range(c, last + 1)]) >= ANOVA_P),
+                  last)
+    return {"runs": int(costs.shape[0]), "first_settled_rm": first_settled_rm(costs, ANOVA_P),
+            "first_settled_oneway": oneway, "mean_cost_per_cycle": [float(x) for x in costs.mean(axis=0)]}
 
 
 def rows_from_json(path: str, condition: str) -> dict[str, dict[int, dict[str, Any]]]:

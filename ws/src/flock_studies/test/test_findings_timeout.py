@@ -8,9 +8,11 @@ import pytest
 
 from flock_studies.findings_timeout import compare_costs, paper_cost_rows, timeout_lines
 from flock_studies.findings_trap import TRAP_SET, trap_landscape, trap_lines
+from flocking_core.ld.params import DEFAULT_GRIDS
 from flocking_core.optimize.experiment_file import experiment_from_dict
 from flocking_core.optimize.runner import run_experiment
 
+GRIDS = {k: tuple(v) for k, v in DEFAULT_GRIDS.items()}
 TINY: dict[str, Any] = {
     "name": "tinydtg", "seed": 3, "runs": 1, "timeout": 40.0,
     "optimizer": {"cycles": 1, "epsilon": 3, "max_iterations": 4, "eval_trials": 3},
@@ -70,3 +72,19 @@ def test_the_report_compares_a_distance_to_goal_store_with_earlier_rows(tmp_path
     assert data["timeout_cost_Obs2F"]["runs"] == [0]
     assert set(data["timeout_cost_Obs2F"]["summary"]) == {"paper", "escape", "distance_to_goal"}
     assert "task.timeout_cost: distance_to_goal" in (tmp_path / "out" / "issue25.md").read_text()
+
+
+def test_profile_shifts_are_holm_adjusted_over_the_failure_shifts_only():
+    from flock_studies.findings_report import profile_table
+
+    rows = []
+    for label, best in (("P obs2 NF", 2), ("P obs2 F", 4), ("P deep NF", 3)):
+        for s in range(4):
+            for k in range(7):
+                cost = abs(k - best - (s % 2)) + 1.0  # the best point per set: best or best + 1
+                rows.append({"label": label, "set": s, "point": k, "T": 30.0 * cost, "D": 0.0, "I": 0.0,
+                             "completed": True})
+    lines = profile_table(rows, [("P obs2 NF", "P obs2 F"), ("P obs2 NF", "P deep NF")], GRIDS)
+    assert "Holm p (4 failure-shift tests)" in lines[0]  # one pair x 4 weightings; the world pair is not tested
+    world = [line for line in lines if line.startswith("| P obs2 NF -> P deep NF")]
+    assert world and all("| - | - |" in line for line in world)
