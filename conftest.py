@@ -44,6 +44,7 @@ SLOW = frozenset({
     "ws/src/flock_cli/test/test_optimize_cli.py::test_kill_and_resume_with_the_batch_engine",
     "ws/src/flock_cli/test/test_optimize_store_errors.py",  # a flock optimize process (smoke) in every test
     "ws/src/flocking_core/test/test_optimize_runner.py::test_ray_backend_on_a_local_instance_gives_the_same_results",
+    "ws/src/flocking_core/test/test_optimize_ray_cluster.py",  # two ray start processes, a host killed mid-run
     "tests/test_lab_camera.py::test_flock_tracker_params_checks_a_settings_file",
     "tests/test_lab_camera.py::test_flock_lab_plays_a_video_file_and_flock_tracker_answers",
     "tests/test_bag_crash.py",

@@ -9,7 +9,7 @@ setup(
     version='0.2.0',
     packages=find_packages(exclude=['test', 'test.*']),
     package_data={package_name: ['ld/robots/*.yaml', 'world/worlds/*.yaml', 'optimize/experiments/*.yaml',
-                                'vision/conditions/*.yaml']},
+                                'optimize/*.json', 'vision/conditions/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -56,9 +56,10 @@ def bench_optimize(experiment: str = "paper", condition: str | None = None, work
     Returns ``run_wall_s`` (s, store writes included, the engine's JIT warm-up excluded),
     ``trials_per_s`` (all trials of the run, evaluations included), trial counts and final cost.
     """
-    from flocking_core.optimize.backends import engine_evaluate, make_backend
+    from flocking_core.optimize.backends import engine_evaluate
     from flocking_core.optimize.experiment_file import load_experiment
     from flocking_core.optimize.optimizer import RacingRun
+    from flocking_core.optimize.placement import make_backend
     from flocking_core.optimize.runner import run_experiment
     from flocking_core.trial.spec import TrialSpec
 

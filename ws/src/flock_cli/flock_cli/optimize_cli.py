@@ -117,9 +117,10 @@ def _guard(name: str, fn: Callable[[argparse.Namespace], int], args: argparse.Na
 
 def _optimize(args: argparse.Namespace) -> int:
     """Run (or resume) the experiment into its results database, then write the report if asked."""
-    from flocking_core.optimize.backends import load_evaluator, make_backend
+    from flocking_core.optimize.backends import load_evaluator
     from flocking_core.optimize.experiment import select
     from flocking_core.optimize.experiment_file import load_experiment
+    from flocking_core.optimize.placement import make_backend
     from flocking_core.optimize.progress import make_progress
     from flocking_core.optimize.runner import run_experiment
     from flocking_core.optimize.store import check_not_in_use, database_error

@@ -46,6 +46,16 @@ def test_no_test_before_epsilon_and_first_block_batches_epsilon_plus_one():
     assert race.iteration == 0 and race.ask() == [first[-1]]  # waits for the whole block
 
 
+def test_lookahead_speculates_only_after_the_first_test():
+    race = Race([0.0, 1.0, 2.0], eta=0.01, gamma=0.05, epsilon=10, max_iterations=60, lookahead=8)
+    first = race.ask()
+    assert sorted({j for _, j in first}) == list(range(1, 12))  # no speculation before the first test
+    rng = np.random.default_rng(3)
+    race.tell({pi: -3.0 + rng.normal() for pi in first})  # equal means: the first test ends nothing
+    assert race.iteration == 11 and not race.done
+    assert sorted({j for _, j in race.ask()}) == list(range(12, 20))  # then lookahead iterations at once
+
+
 def test_race_with_one_clearly_best_point_converges_to_it():
     rng = np.random.default_rng(1)
     true = [-5.0, -4.0, -2.0, -4.5, -6.0]  # point 2 is best

@@ -19,8 +19,9 @@ if str(HERE) not in sys.path:  # worker processes inherit sys.path (spawn) and R
 
 import test_optimize_synthetic as synth  # type: ignore[import-not-found]  # noqa: E402  (on sys.path above)
 
-from flocking_core.optimize.backends import InlineBackend, ProcessBackend, RayBackend  # noqa: E402
+from flocking_core.optimize.backends import InlineBackend, ProcessBackend  # noqa: E402
 from flocking_core.optimize.experiment_file import experiment_from_dict  # noqa: E402
+from flocking_core.optimize.ray_backend import RayBackend  # noqa: E402
 from flocking_core.optimize.runner import ExperimentRunner, run_experiment  # noqa: E402
 from flocking_core.optimize.store import ResultStore, StoreError  # noqa: E402
 

@@ -55,3 +55,19 @@ def test_synthetic_is_deterministic_and_batch_independent():
     parts = evaluate("obs1", specs[:3]) + evaluate("obs1", specs[3:])
     assert whole == parts
     assert len({r.C for r in whole}) == 10
+
+
+def slow_evaluate(world_name: str, specs) -> List[SyntheticResult]:
+    """``evaluate``, taking 2 ms a trial: a run lasts long enough to kill a Ray host in the middle of it."""
+    import time
+
+    time.sleep(0.002 * len(specs))
+    return evaluate(world_name, specs)
+
+
+def crash_once(marker: str, world_name: str, specs) -> List[SyntheticResult]:
+    """``evaluate``, but the first call (no file ``marker`` yet) kills its own process, like a lost worker."""
+    if not os.path.exists(marker):
+        open(marker, "w").close()
+        os._exit(1)
+    return evaluate(world_name, specs)

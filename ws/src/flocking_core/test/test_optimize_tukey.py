@@ -47,3 +47,14 @@ def test_conclusions_agree_with_scipy_tukey_hsd():
         for j in range(i + 1, 5):
             ours = abs(means[i] - means[j]) >= d
             assert ours == (res.pvalue[i, j] < 0.05), (i, j, means[i] - means[j], d, res.pvalue[i, j])
+
+
+def test_the_shipped_table_holds_the_fast_method():
+    from flocking_core.optimize import tukey
+
+    table = tukey.quantile_lookup()
+    assert len(table) == len(tukey.TABLE_ALPHAS) * len(tukey.TABLE_GROUPS) * len(tukey.TABLE_SAMPLES)
+    for (k, df, alpha), q in sorted(table.items())[::3]:  # a third of the entries, every k (~2 s)
+        assert q == pytest.approx(tukey.fast_quantile(k, df, alpha), rel=1e-12), (k, df, alpha)
+    assert studentized_range_quantile(7, 70, 0.05) == table[(7, 70, 0.05)]
+    assert (7, 71, 0.05) not in table and studentized_range_quantile(7, 71, 0.05) > 0.0  # computed on a miss

@@ -1,4 +1,4 @@
-"""Where trials run: in-process, local worker processes, or a Ray cluster.
+"""Where trials run: in-process or local worker processes (a Ray cluster: ``ray_backend``; the choice: ``placement``).
 
 An *evaluate* function ``evaluate(world_name, specs) -> list[TrialResult-like]`` runs a list of
 ``TrialSpec`` on one world; the default, :func:`engine_evaluate`, uses the batch engine (one
@@ -12,6 +12,7 @@ from __future__ import annotations
 import abc
 import concurrent.futures as cf
 import importlib
+import math
 import multiprocessing
 import os
 from collections import deque
@@ -26,9 +27,8 @@ __all__ = [
     "Backend",
     "InlineBackend",
     "ProcessBackend",
-    "RayBackend",
-    "make_backend",
     "BackendError",
+    "split_chunks",
 ]
 
 Evaluate = Callable[[str, List[Any]], Sequence[Any]]
@@ -64,6 +64,36 @@ def load_evaluator(spec: Optional[str]) -> Evaluate:
     if not callable(fn):
         raise BackendError(f"evaluator {spec!r} is not callable")
     return fn
+
+
+def split_chunks(reqs: Sequence[Any], chunk_size: int, workers: int) -> List[Tuple[str, List[Any]]]:
+    """Cut trial requests into chunks of one world each: (world, requests) in request order.
+
+    At most ``chunk_size`` each, and at least one per worker when there is enough work. With
+    several workers a run's requests stay in one chunk where the sizes allow: the run then advances
+    as soon as that chunk is back, while the other workers still compute (no batch-wide barrier).
+    """
+    by_world: Dict[str, List[Any]] = {}
+    for r in reqs:
+        by_world.setdefault(r.world, []).append(r)
+    out: List[Tuple[str, List[Any]]] = []
+    for world, items in by_world.items():
+        n_chunks = max(math.ceil(len(items) / chunk_size), min(workers, len(items)))
+        size = math.ceil(len(items) / n_chunks)
+        groups: Dict[Tuple[str, int, str], List[Any]] = {}
+        for r in items:
+            groups.setdefault((r.key.condition, r.key.run, r.key.method), []).append(r)
+        if n_chunks == 1 or len(groups) < n_chunks or max(map(len, groups.values())) > size:
+            out.extend((world, items[i:i + size]) for i in range(0, len(items), size))
+            continue
+        chunk: List[Any] = []
+        for group in groups.values():
+            if chunk and len(chunk) + len(group) > size:
+                out.append((world, chunk))
+                chunk = []
+            chunk.extend(group)
+        out.append((world, chunk))
+    return out
 
 
 def eval_chunk(evaluate: Evaluate, world: str, specs: List[Any]) -> List[EngineRow]:
@@ -160,76 +190,3 @@ class ProcessBackend(Backend):
     def describe(self) -> str:
         """Return the number of worker processes."""
         return f"{self.workers} local worker processes"
-
-
-class RayBackend(Backend):
-    """A Ray cluster.
-
-    ``address`` is "auto" (join a running cluster, else start a local one), "local" (always start a
-    local instance) or a cluster address (host:port / ray://...).
-    """
-
-    def __init__(self, evaluate: Evaluate, address: str, num_cpus: Optional[int] = None) -> None:
-        try:
-            import ray
-        except ImportError as err:
-            raise BackendError(f"--ray needs the ray package: {err}") from None
-        self.ray = ray
-        self._started = False
-        if not ray.is_initialized():
-            kwargs: Dict[str, Any] = {"ignore_reinit_error": True, "logging_level": "ERROR",
-                                      "include_dashboard": False, "log_to_driver": False}
-            env = {"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in _python_path() if p)}}
-            try:
-                if address == "local":
-                    ray.init(num_cpus=num_cpus, runtime_env=env, **kwargs)
-                elif address == "auto":
-                    try:
-                        ray.init(address="auto", runtime_env=env, **kwargs)
-                    except (ConnectionError, RuntimeError, ValueError):
-                        ray.init(num_cpus=num_cpus, runtime_env=env, **kwargs)
-                else:
-                    ray.init(address=address, runtime_env=env, **kwargs)
-            except Exception as err:
-                raise BackendError(f"cannot connect to Ray at {address!r}: {err}") from None
-            self._started = True
-        self.evaluate = evaluate
-        self._remote = ray.remote(eval_chunk)
-        self.workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
-
-    def submit(self, world: str, specs: List[Any]) -> cf.Future:
-        """Send ``specs`` to a Ray task."""
-        return self._remote.remote(self.evaluate, world, specs).future()
-
-    def close(self) -> None:
-        """Shut Ray down if this backend started it."""
-        if self._started:
-            self.ray.shutdown()
-
-    def describe(self) -> str:
-        """Return the cluster's CPU count."""
-        return f"Ray ({self.workers} CPUs)"
-
-
-def _python_path() -> List[str]:
-    """Return this process's import path minus the interpreter's own folders (for Ray workers)."""
-    import sys
-
-    prefixes = tuple({sys.prefix, sys.base_prefix, sys.exec_prefix})
-    seen: List[str] = []
-    for p in [*os.environ.get("PYTHONPATH", "").split(os.pathsep), *sys.path]:
-        p = os.path.abspath(p) if p else p
-        if p and p not in seen and os.path.isdir(p) and not p.startswith(prefixes):
-            seen.append(p)
-    return seen
-
-
-def make_backend(evaluate: Evaluate, workers: int = 1, ray_address: Optional[str] = None) -> Backend:
-    """Ray when ``ray_address`` is given, else K local processes (K > 1), else in-process."""
-    if ray_address:
-        return RayBackend(evaluate, ray_address)
-    if workers < 1:
-        raise BackendError(f"--workers must be >= 1, got {workers}")
-    if workers == 1:
-        return InlineBackend(evaluate)
-    return ProcessBackend(evaluate, workers)

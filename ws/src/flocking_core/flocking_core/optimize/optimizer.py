@@ -234,11 +234,12 @@ class RacingRun(OptimisationRun):
                 race = Race(grid, self.exp.eta, self.exp.gamma, self.exp.epsilon, self.exp.max_iterations,
                             self.lookahead, self.exp.quantile, self.exp.eta_rule)
                 used_before, done_flags = self.trials_used, {}
+                point_params = {i: self.params.replace(**{name: v}) for i, v in enumerate(grid)}
                 while not race.done:
                     block: Block = {}
                     where: Dict[TrialKey, Tuple[int, int]] = {}
                     for (i, j) in race.ask():
-                        req = self._request(cycle, name, i, j, self.params.replace(**{name: grid[i]}), grid[i])
+                        req = self._request(cycle, name, i, j, point_params[i], grid[i])
                         block[req.key] = req
                         where[req.key] = (i, j)
                     results = yield block

@@ -102,7 +102,8 @@ class Race:
     max_iterations: the iteration cap for ties (>= epsilon + 1).
     quantile: how the studentized range quantile is computed ("fast" or "scipy", see tukey).
     eta_rule: the reading of eq. 9 (``ETA_RULES``; "literal" is the paper's method).
-    lookahead: iterations asked per block after the first test (1 = the paper's one at a time).
+    lookahead: iterations asked per block after the first test (1 = the paper's one at a time; the
+    first block, iterations 1..epsilon + 1, never speculates).
     Asking L > 1 speculatively gives bigger batches when few races run; the decisions, and so
     the outcome, do not change (results are consumed in iteration order); the trials of points
     removed inside a block are wasted (``told - trials``).
@@ -158,10 +159,14 @@ class Race:
     def _next_decision_iteration(self) -> int:
         """Return the last iteration of the next block.
 
-        That is the next elimination test (or the cap), plus ``lookahead - 1`` speculative iterations.
+        That is the next elimination test (or the cap), plus ``lookahead - 1`` speculative iterations
+        once a test has been passed without ending the race: the first block (iterations 1..epsilon + 1)
+        speculates nothing: most races end at their first test (Obs1NF races at a median of 11 iterations
+        in ``docs/paper_report``), where speculation would waste ``lookahead - 1`` iterations of every point.
         """
-        first = max(self.iteration + 1, self.epsilon + 1)
-        return min(first + self.lookahead - 1, self.max_iterations)
+        if self.iteration <= self.epsilon:
+            return min(self.epsilon + 1, self.max_iterations)
+        return min(self.iteration + self.lookahead, self.max_iterations)
 
     def ask(self) -> List[PointIter]:
         """(point, iteration) pairs whose performances are needed before the next decision."""

@@ -19,7 +19,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from flocking_core.jit_cache import KERNEL_MODULES
 
-from .backends import Backend, InlineBackend
+from .backends import Backend, InlineBackend, split_chunks
 from .baselines import BaselineRun
 from .escape import racing_run
 from .experiment import Experiment, select
@@ -62,6 +62,7 @@ def code_fingerprint(modules: Sequence[str] = SIM_MODULES) -> str:
     return h.hexdigest()[:16]
 
 JobId = Tuple[str, int, str]  # (condition, run, method)
+SUMMARY_S = 2.0  # s between writes of changed run summaries (after every chunk: 28 % of the optimiser's time)
 
 
 @dataclass
@@ -107,6 +108,7 @@ class ExperimentRunner:
         self.jobs: Dict[JobId, OptimisationRun] = {}
         self._deferred: Dict[JobId, List[str]] = {}  # racing job -> baseline methods waiting on it
         self._written: Dict[JobId, int] = {}  # summary version last stored
+        self._summaries_at = -math.inf  # time.monotonic() of the last write of every changed summary
         self.evaluated_by_job: Dict[JobId, int] = {}
         for cond in self.conditions:
             for run in range(self.n_runs):
@@ -159,7 +161,7 @@ class ExperimentRunner:
                     inflight_keys.update(r.key for r in reqs)
                 if not inflight:
                     if all(j.done for j in self.jobs.values()) and not self._deferred:
-                        break
+                        break  # the final summaries are written below
                     raise RuntimeError("optimiser deadlock: runs unfinished but nothing to evaluate (a bug)")
                 if self.progress is not None:
                     self.progress(self)
@@ -170,6 +172,7 @@ class ExperimentRunner:
                 fut.cancel()
             self.stats.end = time.time()
             try:
+                self._write_summaries(force=True)
                 self.store.touch_session(session, self.stats.evaluated, self.stats.replayed, end=True)
             except Exception:  # never mask the original error
                 pass
@@ -253,26 +256,19 @@ class ExperimentRunner:
         return bool(found)
 
     def _chunks(self, reqs: List[TrialRequest]) -> List[Tuple[str, List[TrialRequest]]]:
-        """Split requests per world into chunks (results do not depend on the split).
+        """Split requests into engine calls (``backends.split_chunks``; results do not depend on the split)."""
+        return split_chunks(reqs, self.chunk_size, max(1, getattr(self.backend, "workers", 1)))
 
-        At most chunk_size each, and at least one per worker when there is enough work.
-        """
-        by_world: Dict[str, List[TrialRequest]] = {}
-        for r in reqs:
-            by_world.setdefault(r.world, []).append(r)
-        workers = max(1, getattr(self.backend, "workers", 1))
-        out: List[Tuple[str, List[TrialRequest]]] = []
-        for world, items in by_world.items():
-            n_chunks = max(math.ceil(len(items) / self.chunk_size), min(workers, len(items)))
-            size = math.ceil(len(items) / n_chunks)
-            out.extend((world, items[i:i + size]) for i in range(0, len(items), size))
-        return out
-
-    def _write_summaries(self) -> None:
+    def _write_summaries(self, force: bool = False) -> None:
+        """Store the changed summaries: a finished run's at once, the others every SUMMARY_S (or ``force``)."""
+        now = time.monotonic()
+        due = force or now - self._summaries_at >= SUMMARY_S
         for jid, job in self.jobs.items():
-            if self._written.get(jid) != job.version:
+            if self._written.get(jid) != job.version and (due or job.done):
                 self.store.put_run(self.exp.name, job.summary(), commit=False)
                 self._written[jid] = job.version
+        if due:
+            self._summaries_at = now
 
     # ------------------------------------------------------------------ results
 

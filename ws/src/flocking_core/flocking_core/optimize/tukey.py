@@ -19,27 +19,40 @@ Two ways to get q (``method``):
   of s = sqrt(chi2_df / df) (256 nodes between its 1e-15 quantiles), inverted with Brent's method.
   It agrees with scipy to a relative 1e-6 (5e-6 at the extreme k = 16, df = 1, alpha = 0.01); the
   tests check it.
+
+The fast method's quantiles at alpha 0.05 for k = 2..10 groups of n = 2..60 samples (every race
+of the shipped experiments) are tabulated in ``tukey_table.json`` (``quantile_table``; a test
+recomputes every entry): a fresh process then needs neither scipy nor the quadrature nodes, whose
+set-up took 2-4 s, a third of a lone optimisation run. Other quantiles are computed on first use.
 """
 
 from __future__ import annotations
 
+import json
 from functools import lru_cache
-from typing import Sequence, Tuple, Union
+from pathlib import Path
+from typing import Dict, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["critical_difference", "studentized_range_quantile", "studentized_range_cdf", "ms_within", "METHODS"]
+__all__ = ["critical_difference", "studentized_range_quantile", "studentized_range_cdf", "ms_within", "METHODS",
+           "quantile_table", "quantile_lookup", "fast_quantile", "TABLE_FILE"]
 
 Samples = Union[np.ndarray, Sequence[ArrayLike]]
 
 
 METHODS = ("fast", "scipy")
-_Z_NODES, _Z_WEIGHTS = np.polynomial.legendre.leggauss(400)
-_Z = 10.0 * _Z_NODES
-_Z_W = 10.0 * _Z_WEIGHTS * np.exp(-0.5 * _Z * _Z) / np.sqrt(2.0 * np.pi)
-_S_NODES, _S_WEIGHTS = np.polynomial.legendre.leggauss(256)
 _W_MAX = 16.0  # range beyond which R(w) = 1 to double precision for k <= 100
+TABLE_FILE = Path(__file__).resolve().with_name("tukey_table.json")
+TABLE_ALPHAS, TABLE_GROUPS, TABLE_SAMPLES = (0.05,), range(2, 11), range(2, 61)  # alpha, k, n of the table
+
+
+@lru_cache(maxsize=None)
+def _nodes(count: int, half_width: float = 1.0) -> Tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [-half_width, half_width] (computed once: ~0.1 s for 400)."""
+    nodes, weights = np.polynomial.legendre.leggauss(count)
+    return half_width * nodes, half_width * weights
 
 
 @lru_cache(maxsize=None)
@@ -48,9 +61,11 @@ def _range_cdf_spline(k: int):
     from scipy.interpolate import CubicSpline
     from scipy.special import ndtr
 
+    z, z_weights = _nodes(400, 10.0)
+    z_w = z_weights * np.exp(-0.5 * z * z) / np.sqrt(2.0 * np.pi)
     w = np.linspace(0.0, _W_MAX, 4001)
-    diff = np.clip(ndtr(_Z)[None, :] - ndtr(_Z[None, :] - w[:, None]), 0.0, 1.0)
-    r = np.clip(k * (diff ** (k - 1)) @ _Z_W, 0.0, 1.0)
+    diff = np.clip(ndtr(z)[None, :] - ndtr(z[None, :] - w[:, None]), 0.0, 1.0)
+    r = np.clip(k * (diff ** (k - 1)) @ z_w, 0.0, 1.0)
     return CubicSpline(w, r)
 
 
@@ -60,12 +75,13 @@ def _scale_nodes(df: int) -> Tuple[np.ndarray, np.ndarray]:
     from scipy.special import gammaln
     from scipy.stats import chi2
 
+    s_nodes, s_weights = _nodes(256)
     lo = np.sqrt(chi2.ppf(1e-15, df) / df)
     hi = np.sqrt(chi2.isf(1e-15, df) / df)
-    s = 0.5 * (hi + lo) + 0.5 * (hi - lo) * _S_NODES
+    s = 0.5 * (hi + lo) + 0.5 * (hi - lo) * s_nodes
     log_f = (0.5 * df) * np.log(df) - gammaln(0.5 * df) - (0.5 * df - 1.0) * np.log(2.0) \
         + (df - 1.0) * np.log(s) - 0.5 * df * s * s
-    return s, 0.5 * (hi - lo) * _S_WEIGHTS * np.exp(log_f)
+    return s, 0.5 * (hi - lo) * s_weights * np.exp(log_f)
 
 
 def studentized_range_cdf(q: float, k: int, df: int) -> float:
@@ -92,6 +108,12 @@ def studentized_range_quantile(k: int, df: int, alpha: float, method: str = "fas
         return float(studentized_range.ppf(1.0 - alpha, k, df))
     if method != "fast":
         raise ValueError(f"unknown quantile method {method!r} (known: {', '.join(METHODS)})")
+    tabulated = quantile_lookup().get((int(k), int(df), float(alpha)))
+    return tabulated if tabulated is not None else fast_quantile(int(k), int(df), float(alpha))
+
+
+def fast_quantile(k: int, df: int, alpha: float) -> float:
+    """q_{1-alpha}(k, df) by the fast method: the quadrature CDF inverted with Brent's method."""
     from scipy.optimize import brentq
 
     p = 1.0 - alpha
@@ -99,6 +121,29 @@ def studentized_range_quantile(k: int, df: int, alpha: float, method: str = "fas
     while studentized_range_cdf(hi, k, df) < p:
         hi *= 2.0
     return float(brentq(lambda q: studentized_range_cdf(q, k, df) - p, 1e-9, hi, xtol=1e-12, rtol=1e-12))
+
+
+def quantile_table() -> Dict[str, float]:
+    """Return the fast method's quantiles of the table, keyed "alpha|k|df" (what ``tukey_table.json`` holds).
+
+    Write it with ``TABLE_FILE.write_text(json.dumps(quantile_table(), indent=0))`` after changing the method.
+    """
+    return {f"{alpha!r}|{k}|{k * (n - 1)}": fast_quantile(k, k * (n - 1), alpha)
+            for alpha in TABLE_ALPHAS for k in TABLE_GROUPS for n in TABLE_SAMPLES}
+
+
+@lru_cache(maxsize=1)
+def quantile_lookup() -> Dict[Tuple[int, int, float], float]:
+    """Read ``tukey_table.json`` as {(k, df, alpha): q} (empty when the file is missing)."""
+    try:
+        items = json.loads(TABLE_FILE.read_text()).items()
+    except FileNotFoundError:
+        return {}
+    out = {}
+    for key, q in items:
+        alpha, k, df = key.split("|")
+        out[(int(k), int(df), float(alpha))] = float(q)
+    return out
 
 
 def _as_matrix(samples: Samples) -> np.ndarray:
