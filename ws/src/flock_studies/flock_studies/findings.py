@@ -179,5 +179,7 @@ def judge_obs2(runs: Runs, grids: Mapping[str, Sequence[float]]) -> dict[str, An
             "trapped": _trapped({"Obs2NF": nf, "Obs2F": f}, ("Obs2NF", "Obs2F")),
             "trials": {c: float(np.mean([r["trials_used"] for r in runs[c]])) for c in ("Obs2NF", "Obs2F")},
             "cap_hits": {c: int(sum(r["cap_hits"] for r in runs[c])) for c in ("Obs2NF", "Obs2F")},
-            "p_curves": p_curves, "mean_p": mean_p,
+            "p_curves": p_curves, "mean_p": mean_p, "convergence": {
+                c: first_settled_rm(np.array([[-x["eval"]["mean_C"] for x in r["cycles"]] for r in runs[c]]), ANOVA_P)
+                for c in ("Obs2NF", "Obs2F")},
             "failures_raise_p": bool(p_curves["differ"] and mean_p["diff"] > 0)}

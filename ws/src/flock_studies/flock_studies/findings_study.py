@@ -99,7 +99,9 @@ def _variant(db: str, experiment: str, data: dict[str, Any]) -> list[str]:
             f"P curves Obs2NF vs Obs2F: significant points {pc['significant']}; mean chosen P F - NF "
             f"{fmt(mp['diff'], 3)} [{fmt(mp['ci'][0], 3)}, {fmt(mp['ci'][1], 3)}], p={mp['p']:.2g} (TOST within "
             f"+-{fmt(eq['margin'], 2)}: p={eq['p']:.2g}, no shift larger than {fmt(eq['bound'], 2)}); "
-            f"failures raise P: {'held' if res['failures_raise_p'] else 'not held'}.", ""]
+            f"failures raise P: {'held' if res['failures_raise_p'] else 'not held'}.",
+            "Stable from cycle (repeated-measures ANOVA over the runs, p >= .01): " +
+            ", ".join(f"{c} {v}" for c, v in res["convergence"].items()) + ".", ""]
 
 
 def _trap(args: argparse.Namespace, data: dict[str, Any]) -> list[str]:

@@ -127,8 +127,10 @@ def timeout_lines(cmp: dict[str, Any], condition: str) -> list[str]:
                 f"{p['wilcoxon_p']:.2g}); trials per run {fmt(t, 4)} [{fmt(tlo, 4)}, {fmt(thi, 4)}]")
         if p["cost_diff_untrapped"] is not None:
             u, ulo, uhi = p["cost_diff_untrapped"]
-            text += (f"; over the {p['untrapped_runs']} runs neither left trapped: {fmt(u, 3)} [{fmt(ulo, 3)}, "
-                     f"{fmt(uhi, 3)}] (Wilcoxon p = {p['wilcoxon_p_untrapped']:.2g})")
+            same = max(abs(u), abs(ulo), abs(uhi)) < 1e-9
+            text += (f"; over the {p['untrapped_runs']} runs neither left trapped: " +
+                     ("the same final cost in every run" if same else f"{fmt(u, 3)} [{fmt(ulo, 3)}, {fmt(uhi, 3)}] "
+                      f"(Wilcoxon p = {p['wilcoxon_p_untrapped']:.2g})"))
         lines += [text + ".", ""]
     names = list(cmp["rows"])
     moved = [i for i, r in enumerate(runs) if any(cmp["rows"][k][i]["trapped"] for k in names)]
