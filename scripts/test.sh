@@ -8,6 +8,7 @@
 set -uo pipefail
 
 QUICK_MARKERS="not ros and not docker and not root and not slow"
+PARALLEL_MARKERS="not ros and not docker and not root"  # the full suite runs these on one worker per core
 
 usage() {
     cat <<USAGE
@@ -15,7 +16,8 @@ usage: bash scripts/test.sh [--quick] [PATH ...] [pytest options]
 
   (no arguments)  the full suite, as CI runs it: static checks (scripts/lint.sh: ruff, mypy), Docker and the
                   swarm's image for the container test (docker/ci.sh), then pytest over tests/ and
-                  ws/src/*/test/ (about 9 minutes on 2 cores)
+                  ws/src/*/test/ in two parts: -m "$PARALLEL_MARKERS" on one worker per
+                  core, then the rest (ROS graphs, containers, namespaces) one test at a time
   --quick         only the ROS-free tests, -m "$QUICK_MARKERS",
                   one pytest worker per core (TEST_WORKERS=N to choose), no static checks
                   (about 165 s of CPU with a warm numba cache: about 1.5 minutes on a quiet
@@ -77,8 +79,30 @@ fi
 
 # Test paths, markers (--strict-markers) and the importlib import mode (test files of different
 # packages may share a basename) are also in pyproject.toml, for a plain `python -m pytest`.
-python -m pytest -p no:cacheprovider --import-mode=importlib -ra --color=no \
-    --timeout="${PYTEST_TIMEOUT:-900}" "${marks[@]+"${marks[@]}"}" "${paths[@]}" "$@"
+run_pytest() {
+    python -m pytest -p no:cacheprovider --import-mode=importlib -ra --color=no \
+        --timeout="${PYTEST_TIMEOUT:-900}" "$@"
+}
+if [ "$quick" = 0 ] && [ "$have_path_arg" = 0 ] && [ "$#" = 0 ] && python -c "import xdist" 2>/dev/null; then
+    # The full suite in two parts: the tests that start no ROS process, no container and no namespace on one
+    # worker per core (they only compute), then the others one at a time (real-time graphs must not share
+    # the cores with another test).
+    echo "test.sh: part 1 of 2: $PARALLEL_MARKERS, one worker per core" >&2
+    run_pytest -m "$PARALLEL_MARKERS" -n "${TEST_WORKERS:-auto}" --dist loadfile "${paths[@]}"
+    rc1=$?
+    echo "test.sh: part 2 of 2: not ($PARALLEL_MARKERS), one test at a time" >&2
+    run_pytest -m "not ($PARALLEL_MARKERS)" "${paths[@]}"
+    rc2=$?
+    if [ "$rc1" = 5 ] && [ "$rc2" = 5 ]; then
+        echo "test.sh: FAILED: pytest collected no tests" >&2
+        exit 1
+    fi
+    for rc in "$rc1" "$rc2"; do
+        case "$rc" in 0 | 5) ;; *) echo "test.sh: FAILED (part 1: status $rc1, part 2: status $rc2)" >&2; exit "$rc" ;; esac
+    done
+    exit 0
+fi
+run_pytest "${marks[@]+"${marks[@]}"}" "${paths[@]}" "$@"
 rc=$?
 if [ "$rc" = 5 ]; then
     echo "test.sh: FAILED: pytest collected no tests" >&2
