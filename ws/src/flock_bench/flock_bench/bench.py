@@ -20,28 +20,35 @@ def peak_rss_mb() -> float:
 
 
 def bench_engine(world: str = "obs2", batch: int = 1000, theta: float = F_DEFAULT_THETA, repeats: int = 3,
-                 threads: int | None = None, seed: int = 0) -> dict[str, Any]:
-    """Time the batch engine on ``batch`` trials with default parameters; medians over ``repeats``."""
+                 threads: int | None = None, seed: int = 0, engine_kind: str = "exact") -> dict[str, Any]:
+    """Time the batch engine on ``batch`` trials with default parameters; medians over ``repeats``.
+
+    ``engine_kind`` "exact" (the default engine) or "lanes" (``BatchEngine(exact=False)``). Also
+    reports robot-steps per second of process CPU time (``cpu_robot_steps_per_s``: all threads).
+    """
     from flocking_core.trial.engine import BatchEngine
     from flocking_core.trial.spec import TrialSpec
 
-    engine = BatchEngine(world, threads=threads)
+    engine = BatchEngine(world, threads=threads, exact=engine_kind == "exact")
     engine.run([TrialSpec(seed=seed, timeout=1.0)])  # compile (or load the cache) outside the timing
     specs = [TrialSpec(params=LDParams.default(), theta=theta, seed=seed + k) for k in range(batch)]
-    rates, trial_rates, walls = [], [], []
+    rates, cpu_rates, trial_rates, walls = [], [], [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         results = engine.run(specs)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
         robot_steps = sum(int(round(r.T / engine.dt)) for r in results) * engine.world.robots
         rates.append(robot_steps / wall)
+        cpu_rates.append(robot_steps / cpu)
         trial_rates.append(batch / wall)
         walls.append(wall)
-        print(f"  {batch} trials in {wall:.2f} s: {robot_steps / wall / 1e6:.2f} M robot-steps/s", flush=True)
+        print(f"  {batch} trials in {wall:.2f} s: {robot_steps / wall / 1e6:.2f} M robot-steps/s "
+              f"({robot_steps / cpu / 1e6:.2f} M per CPU second)", flush=True)
     import numba
 
     return {
-        "robot_steps_per_s": statistics.median(rates), "trials_per_s": statistics.median(trial_rates),
+        "robot_steps_per_s": statistics.median(rates), "cpu_robot_steps_per_s": statistics.median(cpu_rates),
+        "engine": engine_kind, "trials_per_s": statistics.median(trial_rates),
         "wall_s_median": statistics.median(walls), "peak_rss_mb": peak_rss_mb(), "batch": batch,
         "robots": engine.world.robots, "world": engine.world.name, "theta": theta, "repeats": repeats,
         "threads": threads or numba.get_num_threads(),

@@ -27,7 +27,7 @@ def _engine(args: argparse.Namespace) -> dict[str, Any]:
     """``flock bench engine``."""
     if args.batch < 1 or args.repeats < 1:
         raise ValueError("--batch and --repeats must be at least 1")
-    return bench_engine(args.world, args.batch, args.theta, args.repeats, args.threads)
+    return bench_engine(args.world, args.batch, args.theta, args.repeats, args.threads, engine_kind=args.engine)
 
 
 def _optimize(args: argparse.Namespace) -> dict[str, Any]:
@@ -61,6 +61,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     engine.add_argument("--theta", type=float, default=F_DEFAULT_THETA)
     engine.add_argument("--repeats", type=int, default=3, help="timed batches; medians are printed")
     engine.add_argument("--threads", type=int, default=None)
+    engine.add_argument("--engine", choices=("exact", "lanes"), default="exact",
+                        help="exact: the default engine (bit-identical results); lanes: BatchEngine(exact=False), "
+                             "trials side by side in SIMD lanes (the same results in distribution)")
     optimize = _target(targets, "optimize", _optimize,
                        "wall time of one full optimisation run (one condition, 10 cycles)")
     optimize.add_argument("--experiment", default="paper")

@@ -23,6 +23,7 @@ from .keys import EngineRow, engine_row
 __all__ = [
     "Evaluate",
     "engine_evaluate",
+    "lane_engine_evaluate",
     "load_evaluator",
     "Backend",
     "InlineBackend",
@@ -47,6 +48,20 @@ def engine_evaluate(world_name: str, specs: List[Any]) -> List[Any]:
         from flocking_core.trial.engine import BatchEngine
 
         engine = _ENGINES[world_name] = BatchEngine(world_name)
+    return engine.run(list(specs))
+
+
+def lane_engine_evaluate(world_name: str, specs: List[Any]) -> List[Any]:
+    """:func:`engine_evaluate` on the lane engine (``BatchEngine(exact=False)``: the same results in distribution).
+
+    ``flock optimize --evaluator flocking_core.optimize.backends:lane_engine_evaluate``; use a store of its own.
+    """
+    key = world_name + "@lanes"
+    engine = _ENGINES.get(key)
+    if engine is None:
+        from flocking_core.trial.engine import BatchEngine
+
+        engine = _ENGINES[key] = BatchEngine(world_name, exact=False)
     return engine.run(list(specs))
 
 

@@ -12,7 +12,7 @@ composition or thread count.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numba
 import numpy as np
@@ -20,6 +20,7 @@ from numba import njit, prange
 
 from flocking_core.ld.law import CONTROLLERS, FRONT_SECTOR
 from flocking_core.trial.kernel import simulate_trial
+from flocking_core.trial.lanes import run_lanes
 from flocking_core.trial.loop import (
     R_STEPS,
     R_T,
@@ -33,6 +34,7 @@ from flocking_core.world.geometry import build_proximity_grid, segments_to_boxes
 from flocking_core.world.layout import RobotModel, World, load_robot, load_world
 from flocking_core.world.start import START_CLEARANCE, check_fit
 
+LANES = 32  # trials side by side in a block of the lane engine (exact=False)
 CELL_ROBOTS = 80  # robots from which BatchEngine uses cell lists by default (measured crossover: docs/SCALE.md)
 
 
@@ -72,8 +74,14 @@ class BatchEngine:
 
     def __init__(self, world: World | str, robot: RobotModel | str = "moorebot", dt: float = 0.1,
                  task: TaskConfig | None = None, threads: int | None = None, chunk_size: int = 2,
-                 cells: bool | None = None, spread_pairs: int = 0) -> None:
-        """Set up one world; ``cells`` (None: from CELL_ROBOTS on) and ``spread_pairs`` as in ``simulate_trial``."""
+                 cells: bool | None = None, spread_pairs: int = 0, exact: bool = True, lanes: int = LANES) -> None:
+        """Set up one world; ``cells`` (None: from CELL_ROBOTS on) and ``spread_pairs`` as in ``simulate_trial``.
+
+        ``exact=False`` runs the trials it can on the lane engine (``trial.lanes``, ``lanes`` trials side
+        by side): the direct path's trials without sensing noise or recorded poses. Their results agree
+        with the exact engine's in distribution, not bit for bit (tests/test_lane_engine.py); every other
+        trial, and every trial of a cell-list or sampled-spread engine, runs on the exact kernel.
+        """
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 1e-3 <= dt <= 1.0):
             raise SpecError(f"dt must be in [0.001, 1] s, got {dt!r}")
         self.world = load_world(world)
@@ -82,6 +90,10 @@ class BatchEngine:
             raise SpecError(f"spread_pairs must be an integer in [0, 2^20], got {spread_pairs!r}")
         self.cells = bool(self.world.robots >= CELL_ROBOTS if cells is None else cells)
         self.spread_pairs = spread_pairs
+        if isinstance(lanes, bool) or not isinstance(lanes, int) or not 1 <= lanes <= 256:
+            raise SpecError(f"lanes must be an integer in [1, 256], got {lanes!r}")
+        self.exact = bool(exact)
+        self.lanes = lanes
         check_fit(self.world.robots, self.world.area_array("start"), self.robot.radius, START_CLEARANCE,
                   f"world '{self.world.name}'", error=SpecError)
         self.dt = float(dt)
@@ -139,7 +151,42 @@ class BatchEngine:
         if self.threads:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
         try:
-            with numba.parallel_chunksize(self.chunk_size):
-                _run_batch(trials, self._world, self._robot, task, self.cells, self.spread_pairs, out)
+            laned = self._laned(specs)
+            if laned.any():
+                split_run(trials, out, laned, lambda sub_in, sub_out: self._run_lanes(sub_in, task, sub_out))
+            if not laned.all():
+                split_run(trials, out, ~laned, lambda sub_in, sub_out: self._run_exact(sub_in, task, sub_out))
         finally:
             numba.set_num_threads(previous_threads)
+
+    def _laned(self, specs: list[TrialSpec]) -> np.ndarray:
+        """Tell, per spec, whether it runs on the lane engine (``exact=False``; see ``__init__``)."""
+        if self.exact or self.cells or self.spread_pairs:
+            return np.zeros(len(specs), dtype=bool)
+        return np.array([not spec.record and spec.range_noise == 0.0 and spec.bearing_noise == 0.0
+                         for spec in specs], dtype=bool)
+
+    def _run_exact(self, trials: TrialInputs, task: TaskRules, out: TrialOutputs) -> None:
+        """Run the exact kernel (``kernel.simulate_trial``) over every trial."""
+        with numba.parallel_chunksize(self.chunk_size):
+            _run_batch(trials, self._world, self._robot, task, self.cells, self.spread_pairs, out)
+
+    def _run_lanes(self, trials: TrialInputs, task: TaskRules, out: TrialOutputs) -> None:
+        """Run the lane engine over every trial: two blocks a thread (fewer for a small batch)."""
+        k = trials.params.shape[0]
+        blocks = max(1, min(2 * numba.get_num_threads(), -(-k // self.lanes)))
+        with numba.parallel_chunksize(1):
+            run_lanes(trials, self._world, self._robot, task, blocks, self.lanes, out)
+
+
+def split_run(trials: TrialInputs, out: TrialOutputs, rows: np.ndarray,
+              run: Callable[[TrialInputs, TrialOutputs], None]) -> None:
+    """Run ``run`` on the trials of ``rows`` (bool, per trial) alone and write their outputs back in place."""
+    if rows.all():
+        run(trials, out)
+        return
+    sub_in = TrialInputs(*(field[rows] for field in trials))
+    sub_out = TrialOutputs(out.results[rows], out.fail_step[rows], out.goal_step[rows], out.path[rows],
+                           out.trajectories)
+    run(sub_in, sub_out)
+    out.results[rows], out.fail_step[rows], out.goal_step[rows], out.path[rows] = sub_out[:4]
