@@ -276,3 +276,21 @@ def test_race_endings_recompute_the_critical_difference(tmp_path):
     assert summary["races"] == 16 and summary["capped"] == len(capped)
     assert summary["iterations_needed_median"] == pytest.approx(
         exp.max_iterations * (summary["ratio_median"] / exp.eta) ** 2)
+
+
+def test_chunks_keep_a_runs_trials_together_for_worker_processes():
+    from types import SimpleNamespace
+
+    from flocking_core.optimize.backends import split_chunks
+
+    def req(world, run, i):
+        return SimpleNamespace(world=world, key=SimpleNamespace(condition="C", run=run, method="race"), i=i)
+
+    reqs = [req("obs1", run, i) for run in range(6) for i in range(5)] + [req("obs2", 9, i) for i in range(7)]
+    chunks = split_chunks(reqs, chunk_size=2048, workers=2)
+    obs1 = [c for w, c in chunks if w == "obs1"]
+    assert len(obs1) == 2 and all(len({r.key.run for r in c}) == 3 for c in obs1)  # whole runs, 15 + 15
+    assert [len(c) for w, c in chunks if w == "obs2"] == [4, 3]  # one run alone: split across the workers
+    assert [r for _, c in chunks for r in c] == reqs  # every request once, in order
+    assert all(len(c) <= 4 for _, c in split_chunks(reqs, chunk_size=4, workers=2))
+    assert len(split_chunks(reqs, chunk_size=2048, workers=1)) == 2  # in-process: one call per world
