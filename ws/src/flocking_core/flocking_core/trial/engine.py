@@ -172,9 +172,14 @@ class BatchEngine:
             _run_batch(trials, self._world, self._robot, task, self.cells, self.spread_pairs, out)
 
     def _run_lanes(self, trials: TrialInputs, task: TaskRules, out: TrialOutputs) -> None:
-        """Run the lane engine over every trial: two blocks a thread (fewer for a small batch)."""
+        """Run the lane engine over every trial: one block a thread (fewer for a small batch).
+
+        A block's last trials run with its other lanes idle, so more blocks cost more: 1,000 paper-bench
+        trials on 2 threads gave 6.7-7.4 M robot-steps per CPU second with one block a thread, 6.0 with
+        two, 5.3-5.4 with four (docs/SCALE.md).
+        """
         k = trials.params.shape[0]
-        blocks = max(1, min(2 * numba.get_num_threads(), -(-k // self.lanes)))
+        blocks = max(1, min(numba.get_num_threads(), -(-k // self.lanes)))
         with numba.parallel_chunksize(1):
             run_lanes(trials, self._world, self._robot, task, blocks, self.lanes, out)
 
