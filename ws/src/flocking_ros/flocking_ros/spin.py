@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import inspect
 import sys
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence, cast
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -14,6 +14,28 @@ from flocking_ros.health import health_from_env
 from flocking_ros.security import refuse_security
 
 EXECUTORS = ("single", "events")
+RCLPY_TOPICS = ("/parameter_events", "/clock")  # what rclpy itself writes (every node) and reads (use_sim_time)
+# s: the longest one wait of the events executor. rclpy 7.1's EventsExecutor (C++) takes nothing from another
+# process when it waits without a timeout: ``spin()`` and ``spin_once()`` loop on one core while requests,
+# messages and signals go unanswered (an LD node's get_parameters "did not answer 3 requests of 3 s each");
+# with a timeout it answers within a millisecond. So it is only ever spun with one.
+EVENTS_WAIT = 0.1
+
+
+def is_events(executor: Any) -> bool:
+    """Whether ``executor`` is rclpy's EventsExecutor (a C++ class, not an ``rclpy.executors.Executor``)."""
+    return not isinstance(executor, Executor)
+
+
+def spin_once(executor: Executor) -> None:
+    """Run one ready callback, waiting for one without a timeout (the events executor: at most EVENTS_WAIT s).
+
+    rclpy's own executors make a timer for every timed wait, a cost on each of the many waits of a cycle.
+    """
+    if is_events(executor):
+        executor.spin_once(timeout_sec=EVENTS_WAIT)
+    else:
+        executor.spin_once()
 
 
 def make_executor(kind: str = "single") -> Executor:
@@ -31,9 +53,27 @@ def make_executor(kind: str = "single") -> Executor:
     raise ValueError(f"unknown executor '{kind}' (known: {', '.join(EXECUTORS)})")
 
 
+def drop_default_event_handlers(node: Node) -> None:
+    """Destroy the QoS event handlers rclpy gives its own ``/parameter_events`` writer and ``/clock`` reader.
+
+    They only log (an incompatible QoS), and each is a Python waitable that rclpy's executor rebuilds and
+    checks on every wait, about twice the cost of a subscription: four of them per node.
+    """
+    entities: list[Any] = [*node.publishers, *node.subscriptions]
+    for entity in entities:
+        if entity.topic_name not in RCLPY_TOPICS:
+            continue
+        handlers = cast(list, entity.event_handlers)
+        for handler in handlers:
+            node.remove_waitable(handler)
+            handler.destroy()
+        handlers.clear()
+
+
 def add_nodes(executor: Executor, nodes: Sequence[Node]) -> None:
-    """Add ``nodes`` to ``executor``; with a callback budget and an executor that does not time, time them."""
+    """Add ``nodes`` to ``executor`` (without rclpy's default event handlers); with a callback budget, time them."""
     for node in nodes:
+        drop_default_event_handlers(node)
         executor.add_node(node)
     budget = budget_from_env()
     if budget and not isinstance(executor, TimedExecutor):
@@ -65,7 +105,11 @@ def spin_nodes(nodes: Sequence[Node], executor: Executor | None = None) -> int:
     prime_log_callers()
     health_from_env(nodes)  # a container's healthcheck evidence (FLOCK_HEALTH_FILE)
     try:
-        executor.spin()
+        if is_events(executor):
+            while rclpy.ok():
+                spin_once(executor)
+        else:
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:  # rclpy's RCLError "context is not valid": a signal shut the context down mid-wait

@@ -3,7 +3,8 @@
 rclpy's own signal handling would shut the context down first, after which nothing can be
 published; so rclpy is initialised without it (``SignalHandlerOptions.NO``) and Python handlers only
 note the signal. The executor spins in the main thread, one ready callback at a time and without a
-timeout (rclpy makes a timer for every timed wait, a cost on each of the many waits of a cycle);
+timeout (rclpy makes a timer for every timed wait, a cost on each of the many waits of a cycle; the
+events executor waits at most ``flocking_ros.spin.EVENTS_WAIT``);
 the safety timer (every ``WATCH_PERIOD`` s) wakes it, so a signal is seen within that period; then
 every node commands zero (``stop``), the commands get up to ``FLUSH_TIME`` seconds in all to be
 acknowledged, and the process exits with status 0.
@@ -23,9 +24,11 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
+from flocking_ros.adapter import FAILURE_EVENTS, FLEET_COMMAND, QUIET_SUB
 from flocking_ros.health import health_from_env
 from flocking_ros.security import refuse_security
-from flocking_ros.spin import add_nodes, make_executor, prime_log_callers, report_callbacks
+from flocking_ros.spin import add_nodes, make_executor, prime_log_callers, report_callbacks, spin_once
+from flocking_ros.trial_tag import TRIAL_CURRENT
 
 from .safety import WATCH_PERIOD
 
@@ -98,7 +101,7 @@ def run_robots(program: str, ids: Sequence[int], make_node: Callable[[int], Any]
         health_from_env(nodes)  # a container's healthcheck evidence (FLOCK_HEALTH_FILE)
         try:
             while not signals.received and rclpy.ok():
-                spinner.spin_once()  # the safety timer wakes it at least every WATCH_PERIOD s
+                spin_once(spinner)  # the safety timer wakes it at least every WATCH_PERIOD s
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         why = f"stopped by {signals.received}" if signals.received else "shutting down"
@@ -112,10 +115,18 @@ def run_robots(program: str, ids: Sequence[int], make_node: Callable[[int], Any]
         signals.restore()
 
 
+# What every LD node subscribes to alike: sim time (rclpy's TimeSource), the trial, fleet commands, failures.
+SHARED_TOPICS = ("/clock", TRIAL_CURRENT, FLEET_COMMAND, FAILURE_EVENTS)
+
+
 def share_watch(nodes: Sequence[Any]) -> None:
-    """Give the nodes of one process one safety timer (every timer costs each executor wait) instead of one each."""
+    """Give the nodes of one process one safety timer and one subscription to each shared topic instead of one each.
+
+    Every entity costs each of the executor's many waits a cycle (about 1 us in rclpy's Python).
+    """
     if len(nodes) < 2:
         return
+    share_subscriptions(nodes)
     for node in nodes:
         node.destroy_timer(node.safety.timer)
 
@@ -136,3 +147,25 @@ def stop_nodes(nodes: Sequence[Any], why: str) -> None:
     deadline = time.monotonic() + FLUSH_TIME
     for node in nodes:
         node.base.flush(deadline - time.monotonic())
+
+
+def share_subscriptions(nodes: Sequence[Any], topics: Sequence[str] = SHARED_TOPICS) -> None:
+    """Replace the nodes' own subscriptions to each of ``topics`` by one on the first node that calls them all.
+
+    The same callbacks, in node order, for each message: one executor entity and one dispatch per topic
+    for the process instead of one per node (ten ``/clock`` subscriptions made each ``/clock`` ten callbacks).
+    """
+    for topic in topics:
+        subscriptions = [(node, s) for node in nodes for s in node.subscriptions if s.topic_name == topic]
+        if len(subscriptions) < 2:
+            continue
+        first = subscriptions[0][1]
+        callbacks = [s.callback for _, s in subscriptions]
+        for node, subscription in subscriptions:
+            node.destroy_subscription(subscription)
+
+        def fan_out(msg: Any, callbacks: list[Callable[[Any], None]] = callbacks) -> None:
+            for callback in callbacks:
+                callback(msg)
+
+        nodes[0].create_subscription(first.msg_type, topic, fan_out, first.qos_profile, event_callbacks=QUIET_SUB)

@@ -44,6 +44,9 @@ class CommandGate:
 
     def wheels(self, robot: int, left: float, right: float) -> np.ndarray | None:
         """Return the wheel speeds (2,) m/s to apply for ``robot``'s command, or None to ignore it."""
+        limit = self.max_wheel_speed
+        if -limit <= left <= limit and -limit <= right <= limit:  # within the limits (NaN is not): as sent
+            return np.array((left, right), dtype=np.float64)
         safe, clamped, rejected = limit_wheels(np.array([left, right], dtype=np.float64), self.max_wheel_speed)
         if rejected:
             self.rejected[robot] += 1

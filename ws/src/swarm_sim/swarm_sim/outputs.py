@@ -36,12 +36,12 @@ class WorldOutputs:
         self.always_truth = not scoring  # the camera renders /sim/poses: publish them even before it matches
 
     def poses(self, poses: np.ndarray, ns: int) -> PoseArray:
-        """Publish ``poses`` (n, 3) stamped ``ns`` on ``/sim/poses`` (if anyone listens) and ``/robot_poses``."""
+        """Publish ``poses`` (n, 3) stamped ``ns`` on ``/robot_poses`` and ``/sim/poses`` (if anyone listens)."""
         fill_pose_array(self.pose_array, poses, ns)
+        if self.robot_poses_pub is not None:  # first: they end the trial manager's cycle (and it answers with a go)
+            self.robot_poses_pub.publish(self.pose_array)
         if self.always_truth or self.poses_pub.get_subscription_count():
             self.poses_pub.publish(self.pose_array)
-        if self.robot_poses_pub is not None:
-            self.robot_poses_pub.publish(self.pose_array)
         return self.pose_array
 
     def tick(self, cycle: int, ns: int, after: np.ndarray, applied: np.ndarray, stopped: list[int],

@@ -130,14 +130,14 @@ class CycleDriver:
         return self.zero_ns + step * self.dt_ns  # the nominal stamp (ns) of cycle ``step``
 
     def _begin(self, poses: np.ndarray, stamp: int, cycle: int) -> None:
-        """Failures due at this cycle (injected, then random), spread, and the go."""
+        """Failures due at this cycle (injected, then random), spread, the go; then the cycle queued for the truth."""
         book = self.book
         assert book is not None
         failed = self.failures.apply_due(book, stamp)
         failed += self.failures.random(book.begin_cycle(poses), stamp)
+        self._go(stamp, cycle, failed, False)  # first: the true score's replay is not on the cycle's path
         scored, frame = self.scored
         self.truth.record("first" if book.step == 0 else "cycle", stamp, scored, frame, book)
-        self._go(stamp, cycle, failed, False)
 
     def _go(self, stamp: int, cycle: int, failed: list[int], stop: bool) -> None:
         go = CycleGo(cycle=cycle, failed=failed, stop=stop, trial=self.failures.trial)
