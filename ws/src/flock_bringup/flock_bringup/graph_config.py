@@ -24,7 +24,7 @@ class GraphConfig:
     time_scale: float = 1.0  # realtime mode: simulated seconds per wall second
     watchdog_timeout: float = 2.0
     record_dir: str = ""
-    executor: str = "single"  # the LD host's executor: single (rclpy) or events (experimental C++)
+    executor: str = "events"  # the LD hosts' executor: events (rclpy's EventsExecutor, the faster) or single
     extra_sim: dict[str, Any] = field(default_factory=dict)  # more ROS parameters of the simulator node
     extra_manager: dict[str, Any] = field(default_factory=dict)  # more ROS parameters of the trial manager
     ld_processes: int = 1  # processes sharing the LD nodes (robots dealt round-robin)

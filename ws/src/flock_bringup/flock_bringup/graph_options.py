@@ -31,8 +31,9 @@ def add_graph_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", type=float, default=0.1, help="sensory cycle (s)")
     parser.add_argument("--watchdog", type=float, default=2.0,
                         help="stop a robot whose command is this many wall seconds late")
-    parser.add_argument("--executor", default="single", choices=("single", "events"),
-                        help="executor of the LD nodes' processes")
+    parser.add_argument("--executor", default="events", choices=("events", "single"),
+                        help="executor of the LD nodes' processes: rclpy's EventsExecutor (about 1.7x the graph's "
+                        "speed in lockstep, docs/ros_graph.md) or the SingleThreadedExecutor")
     parser.add_argument("--ld-processes", type=int, default=1, help="processes sharing the LD nodes")
     parser.add_argument("--compose", action="store_true", help="simulator and trial manager in one process")
     parser.add_argument("--sensing", default=Sensing.SIM.value, choices=SENSING_MODES,
