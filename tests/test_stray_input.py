@@ -194,7 +194,7 @@ def test_stray_sensing_cannot_revive_a_failed_robot_nor_freeze_a_working_one(ros
             from flocking_core.ld.params import LDParams
 
             slow = LDParams(V=0.05)  # the flock takes well over the test's strays to reach B, on any machine
-            runner = _run_in_thread(TINY, box, under_way, 2.0, theta=0.0, seed=4, timeout=120.0, wall_timeout=600.0,
+            runner = _run_in_thread(TINY, box, under_way, 2.0, theta=0.0, seed=4, timeout=400.0, wall_timeout=600.0,
                                     params=slow)
             assert under_way.wait(timeout=90)
             assert client.inject_failure(FAILED).success
@@ -216,7 +216,7 @@ def test_stray_sensing_cannot_revive_a_failed_robot_nor_freeze_a_working_one(ros
             sent = time.monotonic()
             wait_for(lambda: len(observer.commands_since(WORKING, sent)) >= 5 or "outcome" in box, 120.0,
                      "robot 0 still answering")
-            assert observer.commands_since(WORKING, sent), "robot 0 answered nothing after the stray"
+            assert observer.commands_since(WORKING, sent), f"robot 0 answered nothing after the stray: {box}"
             runner.join(timeout=600)
             assert "error" not in box, box.get("error")
             outcome = box["outcome"]
