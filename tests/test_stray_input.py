@@ -184,8 +184,14 @@ def test_stray_sensing_cannot_revive_a_failed_robot_nor_freeze_a_working_one(ros
                                                                              tmp_path: Path) -> None:
     from flock_bringup.graph import GraphConfig
 
+    # tiny5 with B 13 m from A: the slow flock is still on its way when the strays are done, however fast the graph
+    far = tmp_path / "worlds" / "far5.yaml"
+    far.parent.mkdir()
+    far.write_text(Path(TINY).read_text().replace("name: tiny5", "name: far5").replace("arena_side: 4.0",
+                   "arena_side: 12.0").replace("corner: [2.8, 2.8]", "corner: [10.8, 10.8]").replace(
+                   "{x: 2.0, y: 2.0, radius: 0.24}", "{x: 6.0, y: 6.0, radius: 0.24}"))
     with ros_env_factory(61):
-        graph, client = _start(GraphConfig(world=TINY, record_dir=str(tmp_path), watchdog_timeout=3.0,
+        graph, client = _start(GraphConfig(world=str(far), record_dir=str(tmp_path), watchdog_timeout=3.0,
                                            log_dir=str(tmp_path / "logs")))
         observer = Observer(5)
         try:
@@ -193,8 +199,8 @@ def test_stray_sensing_cannot_revive_a_failed_robot_nor_freeze_a_working_one(ros
             under_way = threading.Event()
             from flocking_core.ld.params import LDParams
 
-            slow = LDParams(V=0.05)  # the flock takes well over the test's strays to reach B, on any machine
-            runner = _run_in_thread(TINY, box, under_way, 2.0, theta=0.0, seed=4, timeout=400.0, wall_timeout=600.0,
+            slow = LDParams(V=0.05)
+            runner = _run_in_thread(str(far), box, under_way, 2.0, theta=0.0, seed=4, timeout=600.0, wall_timeout=900.0,
                                     params=slow)
             assert under_way.wait(timeout=90)
             assert client.inject_failure(FAILED).success
