@@ -29,6 +29,8 @@ ACTION_SERVICES = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL, reliabi
 REASONS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 REJECTED = "/trial_manager/rejected"
 ALREADY_ACCEPTED = "this goal id was already accepted (a resent request): the trial runs once"
+INTERRUPTED_GOAL = ("this goal's trial was interrupted: the trial manager stopped during it and was restarted "
+                    "(reported as aborted in results.jsonl); send a new goal to run it again")
 REMEMBERED = 1000  # decisions remembered (rclpy keeps a finished goal for its result_timeout, 900 s)
 
 

@@ -41,13 +41,17 @@ class TrialLedger:
         self.aborted_pub = node.create_publisher(String, "~/aborted", LATCHED, event_callbacks=QUIET_PUB)
         self.started_at = ""  # wall time the running trial started (ISO 8601)
 
-    def report_interrupted(self) -> None:
-        """At start-up: report a trial the previous manager never finished (its marker is still here)."""
+    def report_interrupted(self) -> str:
+        """At start-up: report a trial the previous manager never finished (its marker is still here).
+
+        Returns the hex goal id of that trial ('' when none is known), so that a client's resend of it is not
+        run as a new trial.
+        """
         marker = read_marker(self.marker_dir)
         if marker is None:
             if self.record_dir:  # a bag left open by a manager that died without its marker
                 self._recover(self.record_dir, None)
-            return
+            return ""
         record = interrupted_record(marker, wall_time())
         record["status"] = "interrupted"
         self.node.get_logger().warning(f"{record['message']}: world {record['world']}, seed {record['seed']}, "
@@ -59,6 +63,7 @@ class TrialLedger:
             self.append(record, Path(record["record_dir"]))
         self.unmark()
         self.aborted_pub.publish(String(data=json.dumps(record)))
+        return str(marker.get("goal_id", ""))
 
     def _recover(self, folder: str, record: dict[str, Any] | None) -> list[Path]:
         """Make the bags in ``folder`` left open by a dead writer readable (their result: ``record``)."""
@@ -71,11 +76,11 @@ class TrialLedger:
             self.node.get_logger().warning(f"recovered the bag {path}, left open by a trial manager that died")
         return recovered
 
-    def mark_running(self, request: Any, default_world: str, trial: int) -> None:
-        """Write the running-trial marker of goal ``request`` (a warning if the state folder is not writable)."""
+    def mark_running(self, request: Any, default_world: str, trial: int, goal: str = "") -> None:
+        """Write the running-trial marker of goal ``request`` (hex id ``goal``); a warning if it cannot be written."""
         self.started_at = wall_time()
         info = {"world": request.world or default_world, "seed": int(request.seed), "theta": float(request.theta),
-                "trial_id": trial, "started_at": self.started_at, "record_dir": self.record_dir}
+                "trial_id": trial, "started_at": self.started_at, "record_dir": self.record_dir, "goal_id": goal}
         try:
             write_marker(self.marker_dir, info)
         except OSError as error:

@@ -52,7 +52,7 @@ from .cycle import STALL_HELP, CycleDriver
 from .errors import TrialError
 from .fleet_state import FleetState
 from .goal import allowed_world, spec_from_goal, with_failure_rate
-from .goal_server import GoalServer, goal_hex
+from .goal_server import INTERRUPTED_GOAL, GoalServer, goal_hex
 from .interrupted import default_state_dir
 from .ld_params import LdNodeParameters
 from .ledger import TrialLedger, aborted_record
@@ -81,7 +81,7 @@ class TrialManager(Node):
         self.cycles = CycleDriver(self, self.dt, self.wait, robots)
         self.announcer = TrialAnnouncer(self)
         self.ledger = TrialLedger(self, self.get_parameter("record_dir").value, self.get_parameter("state_dir").value)
-        self.ledger.report_interrupted()
+        interrupted_goal = self.ledger.report_interrupted()
         # Clients awaited inside callbacks answer in their own group (the default group is busy then).
         group = ReentrantCallbackGroup()
         self.sim_reposition = self.create_client(Reposition, "/swarm_sim/reposition", callback_group=group)
@@ -91,6 +91,8 @@ class TrialManager(Node):
         self.ld_nodes = LdNodeParameters(self, group, self.wait, robots)
         self.driver = make_driver(self, robots)
         self.action = GoalServer(self, RunTrial, "/run_trial", self._execute, self._on_goal)
+        if interrupted_goal:  # a client resending the interrupted trial's goal gets this, not a second trial
+            self.action.decided[interrupted_goal] = INTERRUPTED_GOAL
         self.busy = False  # a goal is accepted and not finished
         self.accepted: dict[str, tuple[TrialSpec, World, str]] = {}  # goal id (hex) -> its parsed goal, until run
         self.fleet = FleetState(self, robots)  # /fleet/command: kept for late robots; no trial while stopped
@@ -199,7 +201,7 @@ class TrialManager(Node):
         result = RunTrial.Result()
         request, default_world = goal_handle.request, self.get_parameter("world").value
         trial = new_trial_id()
-        self.ledger.mark_running(request, default_world, trial)
+        self.ledger.mark_running(request, default_world, trial, goal_hex(goal_handle.goal_id))
         heartbeat = self.wait.timer(HEARTBEAT_PERIOD, self.cycles.heartbeat)
         try:
             spec, world, name = self.accepted.pop(goal_hex(goal_handle.goal_id))  # parsed when accepted
