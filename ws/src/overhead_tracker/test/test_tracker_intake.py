@@ -161,8 +161,14 @@ def test_tracker_follows_a_separate_camera_process(ros_env_factory: Callable[[in
             assert _wait(rig.close_to_truth, START_S, rig.spin), f"not within {POS_TOL} m: {rig.tracked[-1:]}"
             assert rig.intake.transport == transport
             for bad, reason in _bad_messages(transport):
-                rig.bad_pub.publish(bad)
-                assert _wait(lambda: any(reason in r for r in rig.refused), WAIT_S, rig.spin), (reason, rig.refused)
+                def refused_yet(bad: Any = bad, reason: str = reason) -> bool:
+                    # best-effort: a frame can be dropped behind the camera's, so resend until it is refused
+                    if any(reason in r for r in rig.refused):
+                        return True
+                    rig.bad_pub.publish(bad)
+                    return False
+
+                assert _wait(refused_yet, WAIT_S, rig.spin), (reason, rig.refused)
             count = len(rig.tracked)
             assert _wait(lambda: len(rig.tracked) > count + 2 and rig.close_to_truth(), WAIT_S, rig.spin)
         finally:
