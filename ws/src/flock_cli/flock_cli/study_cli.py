@@ -52,6 +52,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--timeout-db", nargs=2, metavar=("DB", "EXPERIMENT"),
                    help="store of the task.timeout_cost distance_to_goal experiment: compared with the paper's cost "
                    "(--db, --escape-db, or --earlier)")
+    p.add_argument("--retest", nargs=2, metavar=("DB", "EXPERIMENT"),
+                   help="a store of all four conditions optimised so that no run is trapped (e.g. task.timeout_cost "
+                   "distance_to_goal): every finding re-tested on it, for each --runs count it holds")
     p.add_argument("--earlier", help="an earlier findings.json: the paper method's and the escape race's per-run "
                    "Obs2F rows where their stores are not at hand")
     p.add_argument("--report", default="findings", help="output name: OUT/REPORT.md and OUT/REPORT.json")

@@ -25,6 +25,7 @@ ORDER = ("Obs1NF", "Obs1F", "Obs2NF", "Obs2F")  # the paper's ordering, best fir
 PAIRS = {"NF": ("Obs1NF", "Obs2NF"), "F": ("Obs1F", "Obs2F")}  # Obs1 against Obs2, without and with failures
 MARGIN_P = 0.5  # TOST margin of the mean chosen P (one step of the P grid)
 MARGIN_FREQ = 0.2  # TOST margin of a frequency-curve point (a fifth of the cycles 4-10)
+MARGIN_N = 1.0  # TOST margin of the mean chosen N (one step of the N grid)
 PARAMS = ("V", "N", "C", "M", "K0", "K1", "K2", "P")
 Runs = dict[str, list[dict[str, Any]]]
 
@@ -128,7 +129,7 @@ def _smaller_n(n_choice: dict[str, np.ndarray], n_curves: dict[str, Any]) -> dic
     """Test finding 4 per pair (NF, F): the mean chosen N (Obs2 - Obs1, ANOVA) and the paper's curve criterion."""
     per_pair = {}
     for name, (one, two) in PAIRS.items():
-        pair = _pair(n_choice[two], n_choice[one])
+        pair = _pair(n_choice[two], n_choice[one], MARGIN_N)
         curve = n_curves[f"{one} vs {two}"]
         per_pair[name] = {**pair, "mean_obs1": float(n_choice[one].mean()), "mean_obs2": float(n_choice[two].mean()),
                           "mean_held": bool(pair["diff"] < 0 and pair["p"] < ANOVA_P),

@@ -46,8 +46,9 @@ def verdict_lines(res: dict[str, Any]) -> list[str]:
                  ", ".join(f"{k}: {v['trapped_runs'] or 'none'} (worst {fmt(v['worst_cost'], 3)}, median "
                            f"{fmt(v['median_cost'], 3)})" for k, v in t.items()), _yes(res["not_trapped"]["held"])])
     s = res["obs2_smaller_n"]
-    figs = "; ".join(f"{k}: Obs2 - Obs1 mean N {_ci(v)}, p={v['p']:.2g}; N curve points {v['curve_points'] or 'none'}"
-                     for k, v in s["per_pair"].items())
+    figs = "; ".join(f"{k}: Obs2 - Obs1 mean N {_ci(v)}, p={v['p']:.2g}"
+                     + (f" ({_tost(v['tost'])})" if "tost" in v else "")
+                     + f"; N curve points {v['curve_points'] or 'none'}" for k, v in s["per_pair"].items())
     rows.append(["Obs2 prefers smaller N", "per pair (NF, F): mean chosen N per run (cycles 4-10), ANOVA; the "
                  "paper's curve criterion for N", figs, "; ".join(
                      f"{k}: mean {_yes(v['mean_held'])}, curves {_yes(v['curve_held'])}"

@@ -17,8 +17,13 @@ from pathlib import Path
 from typing import Any, Sequence
 
 
-def _findings(db: str, experiment: str, runs: Sequence[int], out: Path, data: dict[str, Any]) -> list[str]:
-    """Return the Markdown of the findings per run count; figures of the N and P curves."""
+def _findings(db: str, experiment: str, runs: Sequence[int], out: Path, data: dict[str, Any],
+              tag: str = "") -> list[str]:
+    """Return the Markdown of the findings per run count; figures of the N and P curves.
+
+    ``tag`` names a second store's results (``data`` keys ``{tag}_runs_N``, figures ``findings_{tag}_P_obs2.png``) so
+    that they sit beside the first store's.
+    """
     from flock_studies.findings import judge_findings, load_runs
     from flock_studies.findings_figures import fig_curves
     from flock_studies.findings_report import curve_lines, verdict_lines
@@ -27,16 +32,17 @@ def _findings(db: str, experiment: str, runs: Sequence[int], out: Path, data: di
     grids = {k: tuple(v) for k, v in DEFAULT_GRIDS.items()}
     lines: list[str] = []
     groups = {}
+    prefix = f"{tag}_" if tag else ""
     for n in runs:
         got = load_runs(db, experiment, n)
         groups[f"runs 0-{n - 1}"] = got
         res = judge_findings(got, grids)
-        data[f"runs_{n}"] = res
+        data[f"{prefix}runs_{n}"] = res
         counts = ", ".join(f"{c} {k}" for c, k in res["runs_per_condition"].items())
         lines += [f"### Up to {n} runs per condition ({counts})", ""] + verdict_lines(res)
         lines += ["Frequency-curve tests per parameter:", ""] + curve_lines(res)
-    fig_curves(groups, "P", grids["P"], ("Obs2NF", "Obs2F"), out / "findings_P_obs2.png")
-    fig_curves(groups, "N", grids["N"], ("Obs1NF", "Obs1F", "Obs2NF", "Obs2F"), out / "findings_N.png")
+    fig_curves(groups, "P", grids["P"], ("Obs2NF", "Obs2F"), out / f"findings_{prefix}P_obs2.png")
+    fig_curves(groups, "N", grids["N"], ("Obs1NF", "Obs1F", "Obs2NF", "Obs2F"), out / f"findings_{prefix}N.png")
     return lines
 
 
@@ -157,6 +163,10 @@ def write_findings(args: argparse.Namespace) -> int:
     lines += _trap(args, data)
     if args.timeout_db:
         lines += _timeout_cost(args, data)
+    if getattr(args, "retest", None):
+        db, name = args.retest
+        lines += [f"## The findings re-tested on runs that are not trapped ({name})", ""]
+        lines += _findings(db, name, args.runs, out, data, tag="retest")
     elif args.escape_db:
         lines += ["## Trap-escape race against the paper's method", ""]
         lines += _escape(args.db, args.experiment, args.escape_db, args.escape_experiment, out, data)

@@ -179,3 +179,39 @@ def test_a_variant_store_replays_the_paper_methods_trials(tmp_path):
     a = load_runs(str(tmp_path / "a.sqlite"), "syn", 1)["Obs1NF"][0]
     b = load_runs(str(tmp_path / "b.sqlite"), "esc", 1)["Obs1NF"][0]
     assert b.pop("escapes") == [] and a["cycles"] == b["cycles"]
+
+
+def test_the_report_retests_every_finding_on_a_second_store(tmp_path):
+    """``--retest DB EXPERIMENT``: the findings table of a second four-condition store beside the first's."""
+    import argparse
+
+    test_dir = Path(__file__).resolve().parents[2] / "flocking_core" / "test"
+    sys.path.insert(0, str(test_dir))
+    import test_optimize_synthetic as synth
+
+    from flock_studies.findings_study import write_findings
+    from flocking_core.optimize.backends import InlineBackend
+    from flocking_core.optimize.experiment_file import load_experiment
+    from flocking_core.optimize.runner import run_experiment
+
+    data: dict[str, Any] = {"name": "retest", "seed": 5, "runs": 3, "timeout": 600.0,
+                            "optimizer": {"cycles": 4, "epsilon": 3, "max_iterations": 6, "eval_trials": 3},
+                            "conditions": [{"name": c, "world": "obs1" if c.startswith("Obs1") else "obs2",
+                                            "theta": 0.0 if c.endswith("NF") else "F"} for c in ORDER],
+                            "grids": {"V": [0.1, 0.2], "N": [0, 4], "C": [0.5, 1.0], "M": [1.0, 2.5],
+                                      "K0": [0.03, 0.11], "K1": [0.5, 2.0], "K2": [0.0, 1.0], "P": [0.5, 1.5]}}
+    (tmp_path / "retest.yaml").write_text(yaml.safe_dump(data))
+    db = str(tmp_path / "retest.sqlite")
+    run_experiment(load_experiment(tmp_path / "retest.yaml"), db, InlineBackend(synth.evaluate))
+    args = argparse.Namespace(out=str(tmp_path / "out"), db=None, experiment="findings30", runs=[3], escape_db=None,
+                              escape_experiment="escape30", profiles=None, races=None, variant=None, trap=None,
+                              trap_db=None, trap_run=0, timeout_db=None, earlier=None, retest=(db, "retest"),
+                              report="retest")
+    assert write_findings(args) == 0
+    res = json.loads((tmp_path / "out" / "retest.json").read_text())["retest_runs_3"]
+    assert res["runs_per_condition"] == {c: 3 for c in ORDER}
+    assert set(res["obs2_smaller_n"]["per_pair"]) == {"NF", "F"}
+    assert all(v["tost"]["margin"] == 1.0 for v in res["obs2_smaller_n"]["per_pair"].values())
+    text = (tmp_path / "out" / "retest.md").read_text()
+    assert "re-tested on runs that are not trapped (retest)" in text and "TOST within +-1" in text
+    assert (tmp_path / "out" / "findings_retest_N.png").exists()
