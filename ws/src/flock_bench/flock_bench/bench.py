@@ -57,13 +57,15 @@ def bench_engine(world: str = "obs2", batch: int = 1000, theta: float = F_DEFAUL
 
 
 def bench_optimize(experiment: str = "paper", condition: str | None = None, workers: int = 1,
-                   lookahead: int | None = None) -> dict[str, Any]:
+                   lookahead: int | None = None, engine_kind: str = "exact") -> dict[str, Any]:
     """Time one full optimisation run (run 0 of one condition, all cycles) on the batch engine.
+
+    ``engine_kind`` "lanes" evaluates on the lane engine (the same results in distribution, not bit for bit).
 
     Returns ``run_wall_s`` (s, store writes included, the engine's JIT warm-up excluded),
     ``trials_per_s`` (all trials of the run, evaluations included), trial counts and final cost.
     """
-    from flocking_core.optimize.backends import engine_evaluate
+    from flocking_core.optimize.backends import engine_evaluate, lane_engine_evaluate
     from flocking_core.optimize.experiment_file import load_experiment
     from flocking_core.optimize.optimizer import RacingRun
     from flocking_core.optimize.placement import make_backend
@@ -72,10 +74,11 @@ def bench_optimize(experiment: str = "paper", condition: str | None = None, work
 
     exp = load_experiment(experiment)
     cond = exp.condition(condition) if condition else exp.conditions[0]
+    evaluate = {"exact": engine_evaluate, "lanes": lane_engine_evaluate}[engine_kind]
     # warm-up: compile / load the engine before timing
-    engine_evaluate(cond.world, [TrialSpec(params=LDParams.default(), seed=0, timeout=1.0, controller=cond.controller)])
+    evaluate(cond.world, [TrialSpec(params=LDParams.default(), seed=0, timeout=1.0, controller=cond.controller)])
     with tempfile.TemporaryDirectory() as tmp:
-        backend = make_backend(engine_evaluate, workers=workers)
+        backend = make_backend(evaluate, workers=workers)
         t0 = time.perf_counter()
         try:
             runner = run_experiment(exp, os.path.join(tmp, "bench.sqlite"), backend, [cond.name], 1, None,
@@ -88,7 +91,8 @@ def bench_optimize(experiment: str = "paper", condition: str | None = None, work
     total = job.trials_told + job.eval_trials_used
     last = job.evals.get(exp.cycles)
     return {
-        "experiment": exp.name, "condition": cond.name, "cycles": exp.cycles,
+        "experiment": exp.name, "condition": cond.name, "cycles": exp.cycles, "engine": engine_kind,
+        "workers": workers,
         "run_wall_s": round(wall, 3), "trials_per_s": round(total / wall, 1), "trials": total,
         "race_trials": job.trials_used, "race_trials_evaluated": job.trials_told, "lookahead": runner.lookahead,
         "eval_trials": job.eval_trials_used, "final_cost": None if last is None else last["stats"]["mean_C"],

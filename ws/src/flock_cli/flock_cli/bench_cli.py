@@ -32,7 +32,9 @@ def _engine(args: argparse.Namespace) -> dict[str, Any]:
 
 def _optimize(args: argparse.Namespace) -> dict[str, Any]:
     """``flock bench optimize``."""
-    return bench_optimize(args.experiment)
+    if args.workers < 1 or (args.lookahead is not None and args.lookahead < 1):
+        raise ValueError("--workers and --lookahead must be at least 1")
+    return bench_optimize(args.experiment, args.condition, args.workers, args.lookahead, engine_kind=args.engine)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -67,6 +69,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     optimize = _target(targets, "optimize", _optimize,
                        "wall time of one full optimisation run (one condition, 10 cycles)")
     optimize.add_argument("--experiment", default="paper")
+    optimize.add_argument("--condition", default=None, help="the condition whose run 0 is timed (default: the first)")
+    optimize.add_argument("--workers", type=int, default=1, help="local worker processes (1: in this process)")
+    optimize.add_argument("--lookahead", type=int, default=None,
+                          help="race iterations asked per block after epsilon (default: the experiment's)")
+    optimize.add_argument("--engine", choices=("exact", "lanes"), default="exact",
+                          help="exact: the default engine (bit-identical results); lanes: the lane engine "
+                               "(flocking_core.optimize.backends:lane_engine_evaluate)")
     ros = _target(targets, "ros", bench_ros,
                   "realtime factor and command latency of a trial through the ROS graph (lockstep)")
     ros.add_argument("--world", default="", help="world (default: obs1 up to 10 robots, open100 up to 100)")
