@@ -88,10 +88,10 @@ if [ "$quick" = 0 ] && [ "$have_path_arg" = 0 ] && [ "$#" = 0 ] && python -c "im
     # worker per core (they only compute), then the others one at a time (real-time graphs must not share
     # the cores with another test).
     echo "test.sh: part 1 of 2: $PARALLEL_MARKERS, one worker per core" >&2
-    run_pytest -m "$PARALLEL_MARKERS" -n "${TEST_WORKERS:-auto}" --dist loadfile "${paths[@]}"
+    run_pytest -m "$PARALLEL_MARKERS" -n "${TEST_WORKERS:-auto}" --dist loadfile --durations=10 "${paths[@]}"
     rc1=$?
     echo "test.sh: part 2 of 2: not ($PARALLEL_MARKERS), one test at a time" >&2
-    run_pytest -m "not ($PARALLEL_MARKERS)" "${paths[@]}"
+    run_pytest -m "not ($PARALLEL_MARKERS)" --durations=25 "${paths[@]}"
     rc2=$?
     if [ "$rc1" = 5 ] && [ "$rc2" = 5 ]; then
         echo "test.sh: FAILED: pytest collected no tests" >&2

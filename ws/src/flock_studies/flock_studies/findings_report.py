@@ -66,7 +66,8 @@ def verdict_lines(res: dict[str, Any]) -> list[str]:
                  "; ".join(f"{p}: {len(next(iter(d.values()))['significant'])}"
                            + (f" (bound {fmt(tost[p]['bound'], 2)})" if p in tost else "")
                            for p, d in w["per_param"].items()),
-                 _yes(w["held"]) + (f"; equivalent within +-{fmt(next(iter(tost.values()))['margin'], 2)} at every "
+                 ("**not refuted** (no parameter with > 1 significant point)" if w["held"] else "**not held**")
+                 + (f"; equivalent within +-{fmt(next(iter(tost.values()))['margin'], 2)} at every "
                                     f"point of {sum(v['equivalent'] for v in tost.values())}/{len(tost)} parameters"
                                     if tost else "")])
     f = res["obs2_failures_raise_p"]
