@@ -12,6 +12,7 @@ from typing import Any
 from flock_bringup.graph_options import check_world, graph_config
 from flocking_core.ld.params import LDParams
 from flocking_core.trial.task import F_DEFAULT_THETA
+from flocking_core.world.layout import load_world
 
 
 def peak_rss_mb() -> float:
@@ -56,6 +57,18 @@ def bench_engine(world: str = "obs2", batch: int = 1000, theta: float = F_DEFAUL
     }
 
 
+ROBOT_STEP_S = 0.1  # s: the batch engine's default step (BatchEngine dt), as flock optimize runs it
+
+
+def _stored_sim_seconds(db: str) -> tuple[float, int]:
+    """Return the summed simulated time (s) and the number of the trials stored in ``db``."""
+    import sqlite3
+
+    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as con:
+        total, count = con.execute("SELECT COALESCE(SUM(T), 0), COUNT(*) FROM trials").fetchone()
+    return float(total), int(count)
+
+
 def bench_optimize(experiment: str = "paper", condition: str | None = None, workers: int = 1,
                    lookahead: int | None = None, engine_kind: str = "exact") -> dict[str, Any]:
     """Time one full optimisation run (run 0 of one condition, all cycles) on the batch engine.
@@ -63,7 +76,9 @@ def bench_optimize(experiment: str = "paper", condition: str | None = None, work
     ``engine_kind`` "lanes" evaluates on the lane engine (the same results in distribution, not bit for bit).
 
     Returns ``run_wall_s`` (s, store writes included, the engine's JIT warm-up excluded),
-    ``trials_per_s`` (all trials of the run, evaluations included), trial counts and final cost.
+    ``trials_per_s`` (all trials of the run, evaluations included), ``robot_steps_per_s`` (the stored trials'
+    simulated time in 0.1 s robot-steps per wall second: comparable with ``flock bench engine``, whose trials all
+    use the default parameters), ``mean_trial_s`` (simulated s), trial counts and final cost.
     """
     from flocking_core.optimize.backends import engine_evaluate, lane_engine_evaluate
     from flocking_core.optimize.experiment_file import load_experiment
@@ -86,6 +101,7 @@ def bench_optimize(experiment: str = "paper", condition: str | None = None, work
         finally:
             backend.close()
         wall = time.perf_counter() - t0
+        sim_s, stored = _stored_sim_seconds(os.path.join(tmp, "bench.sqlite"))
     job = runner.jobs[(cond.name, 0, "race")]
     assert isinstance(job, RacingRun)  # the "race" job of a condition is the paper's optimiser
     total = job.trials_told + job.eval_trials_used
@@ -94,6 +110,8 @@ def bench_optimize(experiment: str = "paper", condition: str | None = None, work
         "experiment": exp.name, "condition": cond.name, "cycles": exp.cycles, "engine": engine_kind,
         "workers": workers,
         "run_wall_s": round(wall, 3), "trials_per_s": round(total / wall, 1), "trials": total,
+        "robot_steps_per_s": round(sim_s / ROBOT_STEP_S * load_world(cond.world).robots / wall),
+        "mean_trial_s": round(sim_s / max(1, stored), 2),
         "race_trials": job.trials_used, "race_trials_evaluated": job.trials_told, "lookahead": runner.lookahead,
         "eval_trials": job.eval_trials_used, "final_cost": None if last is None else last["stats"]["mean_C"],
         "cap_hits": sum(1 for r in job.races if r["cap_hit"]),
