@@ -35,17 +35,17 @@ def _exact_angles(x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
         out[w] = exact_angle(x[w], y[w])
 
 
-def test_lane_math_within_two_ulp_of_pi():
+def test_lane_math_within_four_float32_ulp_of_pi():
     rng = np.random.default_rng(7)
-    x = np.concatenate([rng.uniform(-10.0, 10.0, 20_000), [0.0, 0.0, -1.0, 1.0, math.pi, -math.pi]])
-    y = np.concatenate([rng.normal(0.0, 3.0, 20_000), [0.0, 1.0, 0.0, 0.0, 1e-300, -2.0]])
-    out = np.zeros((3, x.size))
+    x = np.concatenate([rng.uniform(-10.0, 10.0, 20_000), [0.0, 0.0, -1.0, 1.0, math.pi, -math.pi]]).astype(np.float32)
+    y = np.concatenate([rng.normal(0.0, 3.0, 20_000), [0.0, 1.0, 0.0, 0.0, 1e-30, -2.0]]).astype(np.float32)
+    out = np.zeros((3, x.size), dtype=np.float32)
     _lane_math(x, y, out)
     angles = np.zeros(x.size)
-    _exact_angles(x, y, angles)
-    for got, want in ((out[0], np.sin(x)), (out[1], np.cos(x)), (out[2], angles)):
-        assert np.max(np.abs(got - want)) <= 5e-16  # 2 ulp of pi
-    assert out[2, -6] == 0.0 and out[2, -4] == math.pi  # the zero vector, straight behind
+    _exact_angles(x.astype(np.float64), y.astype(np.float64), angles)
+    for got, want in ((out[0], np.sin(x.astype(np.float64))), (out[1], np.cos(x.astype(np.float64))), (out[2], angles)):
+        assert np.max(np.abs(got - want)) <= 1e-6  # 4 float32 ulp of pi
+    assert out[2, -6] == 0.0 and out[2, -4] == np.float32(math.pi)  # the zero vector, straight behind
 
 
 def _costs(results):

@@ -34,7 +34,7 @@ from flocking_core.world.geometry import build_proximity_grid, segments_to_boxes
 from flocking_core.world.layout import RobotModel, World, load_robot, load_world
 from flocking_core.world.start import START_CLEARANCE, check_fit
 
-LANES = 32  # trials side by side in a block of the lane engine (exact=False)
+LANES = 64  # trials side by side in a block of the lane engine (exact=False): four float32 AVX-512 registers
 CELL_ROBOTS = 80  # robots from which BatchEngine uses cell lists by default (measured crossover: docs/SCALE.md)
 
 

@@ -5,9 +5,11 @@ A block holds W trials of one world, one per lane; every per-robot quantity is a
 loop over lanes is straight-line arithmetic that LLVM runs as SIMD instructions. The rules are
 those of ``trial.kernel.simulate_trial`` for each lane (the same neighbours, IR casts, LD law,
 avoidance, motion and contact rounds; docs/SCALE.md), with the differences that make them
-vectorise: ``lane_math``'s polynomial sine, cosine and atan2, the neighbour sum in index order
-instead of nearest first, 1/N multiplied instead of divided. Trials are therefore not
+vectorise: float32 state and arithmetic (sixteen lanes an AVX-512 register; positions to ~0.5 um,
+headings to ~0.3 urad), ``lane_math``'s polynomial sine, cosine and atan2, the neighbour sum in
+index order instead of nearest first, 1/N multiplied instead of divided. Trials are therefore not
 bit-identical to the exact engine's; they agree in distribution (tests/test_lane_engine.py).
+Path lengths and spreads are summed in float64.
 Obstacles and robots out of a lane's IR or contact reach are still cast at or tested (their
 results are culled by the clamp or the overlap test), so lanes need no masks of their own.
 """
@@ -18,22 +20,23 @@ import math
 import numpy as np
 from numba import njit
 
-from flocking_core.trial.lane_geometry import INF, ray_box, ray_circle, ray_walls
-from flocking_core.trial.lane_math import select
+from flocking_core.trial.lane_geometry import ray_box, ray_circle, ray_walls
+from flocking_core.trial.lane_math import HALF, INF, ONE, TWO, ZERO, select
 from flocking_core.world.geometry import grid_mask, obstacle_bit
 
-# Rows of ``rob`` (n, W each): pose, heading cos/sin, controller state, wheel speeds, path, pose before the motion.
-(F_X, F_Y, F_H, F_COS, F_SIN, F_PX, F_PY, F_PH, F_CX, F_CY, F_HAS, F_SPIN, F_LEFT, F_RIGHT, F_PATH, F_BX,
- F_BY) = range(17)
-ROB_FIELDS = 17
-# Rows of ``lane`` (W each): the LD parameters, 1/N, M^2, the controller, the trial's running sums.
-L_V, L_N, L_INV_N, L_C, L_M, L_M2, L_K0, L_K1, L_K2, L_P, L_BOIDS, L_CENTRING, L_SPREAD, L_FAILURES = range(14)
-LANE_FIELDS = 14
+# Rows of ``rob`` (n, W each, float32): pose, heading cos/sin, controller state, wheel speeds, pose before the motion.
+(F_X, F_Y, F_H, F_COS, F_SIN, F_PX, F_PY, F_PH, F_CX, F_CY, F_HAS, F_SPIN, F_LEFT, F_RIGHT, F_BX,
+ F_BY) = range(16)
+ROB_FIELDS = 16
+# Rows of ``lane`` (W each, float32): the LD parameters, 1/N, M^2, the controller.
+L_V, L_N, L_INV_N, L_C, L_M, L_M2, L_K0, L_K1, L_K2, L_P, L_BOIDS, L_CENTRING = range(12)
+LANE_FIELDS = 12
 # Rows of the (T, W) scratch: goal bearing, CoM sums, heading sums, avoidance inputs, neighbour ranks.
 T_GX, T_GY, T_COMX, T_COMY, T_HX, T_HY, T_NL, T_NR, T_FRONT, T_RANK = range(10)
 SCRATCH_FIELDS = 10
 # Rows of the (5, S, W) ray scratch: direction, rim origin, best hit of each IR sensor.
 RAY_DX, RAY_DY, RAY_OX, RAY_OY, RAY_BEST = range(5)
+REACH_MARGIN = np.float32(1.0 + 1e-5)  # culling tests' reach over the cast range: float32 rounding room
 
 
 @njit(cache=True, error_model="numpy")
@@ -53,12 +56,12 @@ def spread_and_distances(rob: np.ndarray, failed: np.ndarray, d2: np.ndarray, di
     ``total[w]`` is lane w's spread of its working robots (``task.mean_working_distance``).
     """
     n, lanes = rob.shape[1], rob.shape[2]
-    total[:] = 0.0
-    working[:] = 0.0
+    total[:] = ZERO
+    working[:] = ZERO
     for i in range(n):
         for w in range(lanes):
-            working[w] += select(failed[i, w], 0.0, 1.0)
-            d2[i, i, w] = 0.0
+            working[w] += select(failed[i, w], ZERO, ONE)
+            d2[i, i, w] = ZERO
         for j in range(i + 1, n):
             for w in range(lanes):
                 ddx = rob[F_X, j, w] - rob[F_X, i, w]
@@ -69,15 +72,15 @@ def spread_and_distances(rob: np.ndarray, failed: np.ndarray, d2: np.ndarray, di
                 r = math.sqrt(d2[i, j, w])
                 dist[0, i, j, w] = r
                 dist[0, j, i, w] = r
-                inv = 1.0 / r
+                inv = ONE / r
                 dist[1, i, j, w] = inv
                 dist[1, j, i, w] = inv
             for w in range(lanes):
                 both = not (failed[i, w] or failed[j, w])
-                total[w] += select(both, dist[0, i, j, w], 0.0)
+                total[w] += select(both, dist[0, i, j, w], ZERO)
     for w in range(lanes):
-        pairs = working[w] * (working[w] - 1.0) * 0.5
-        total[w] = select(pairs > 0.0, total[w] / select(pairs > 0.0, pairs, 1.0), 0.0)
+        pairs = working[w] * (working[w] - ONE) * HALF
+        total[w] = select(pairs > ZERO, total[w] / select(pairs > ZERO, pairs, ONE), ZERO)
 
 
 @njit(cache=True, error_model="numpy")
@@ -89,15 +92,15 @@ def neighbour_sums(rob: np.ndarray, lane: np.ndarray, d2: np.ndarray, dist: np.n
     ``rank`` (n, W) is scratch.
     """
     n, lanes = rob.shape[1], rob.shape[2]
-    rank[:, :] = 0.0
+    rank[:, :] = ZERO
     for j in range(n):
         for k in range(j + 1, n):
             if k == i or j == i:
                 continue
             for w in range(lanes):
                 k_first = d2[i, k, w] < d2[i, j, w]  # k before j (j first on a tie: j < k)
-                rank[j, w] += select(k_first, 1.0, 0.0)
-                rank[k, w] += select(k_first, 0.0, 1.0)
+                rank[j, w] += select(k_first, ONE, ZERO)
+                rank[k, w] += select(k_first, ZERO, ONE)
     for j in range(n):
         if j == i:
             continue
@@ -106,12 +109,12 @@ def neighbour_sums(rob: np.ndarray, lane: np.ndarray, d2: np.ndarray, dist: np.n
             c, s = rob[F_COS, i, w], rob[F_SIN, i, w]
             wx = rob[F_X, j, w] - rob[F_X, i, w]
             wy = rob[F_Y, j, w] - rob[F_Y, i, w]
-            weight = select(use, (dist[0, i, j, w] - lane[L_C, w]) * lane[L_INV_N, w] * dist[1, i, j, w], 0.0)
+            weight = select(use, (dist[0, i, j, w] - lane[L_C, w]) * lane[L_INV_N, w] * dist[1, i, j, w], ZERO)
             tmp[T_COMX, w] += weight * (c * wx + s * wy)
             tmp[T_COMY, w] += weight * (-s * wx + c * wy)
             cj, sj = rob[F_COS, j, w], rob[F_SIN, j, w]
-            tmp[T_HX, w] += select(use, cj * c + sj * s, 0.0)
-            tmp[T_HY, w] += select(use, sj * c - cj * s, 0.0)
+            tmp[T_HX, w] += select(use, cj * c + sj * s, ZERO)
+            tmp[T_HY, w] += select(use, sj * c - cj * s, ZERO)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -124,7 +127,7 @@ def circle_within(ox: float, oy: float, dx: float, dy: float, cx: float, cy: flo
     c = fx * fx + fy * fy - radius * radius
     disc = b * b - c
     gap = -b - reach  # hit -b - sqrt(disc) < reach  <=>  sqrt(disc) > gap
-    return (c <= 0.0) | ((b <= 0.0) & (disc >= 0.0) & ((gap < 0.0) | (disc > gap * gap)))
+    return (c <= ZERO) | ((b <= ZERO) & (disc >= ZERO) & ((gap < ZERO) | (disc > gap * gap)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -134,30 +137,33 @@ def cast_ir_lanes(rob: np.ndarray, d2: np.ndarray, i: int, radius: float, ir_cos
     """Best hit (m from the rim, before the clamp) of each IR ray of robot ``i`` in every lane, into ``rays``.
 
     A hit farther than ``cast_range`` reads as nothing after the clamp, so a target that no lane's
-    ray meets within it (tested without square roots or divisions) is not cast at. ``rel`` (2, W): scratch.
+    ray meets within it (tested without square roots or divisions, with a float32 rounding margin)
+    is not cast at. Every argument is float32; ``rel`` (2, W): scratch.
     """
     lanes = rob.shape[2]
-    reach = cast_range * (1.0 + 1e-9)
+    reach = cast_range * REACH_MARGIN
     for k in range(ir_cos.shape[0]):
-        wall = 0
+        wall = False
+        ck, sk = ir_cos[k], ir_sin[k]
         for w in range(lanes):
             c, s = rob[F_COS, i, w], rob[F_SIN, i, w]
-            dx = c * ir_cos[k] - s * ir_sin[k]
-            dy = s * ir_cos[k] + c * ir_sin[k]
+            dx = c * ck - s * sk
+            dy = s * ck + c * sk
             ox = rob[F_X, i, w] + radius * dx
             oy = rob[F_Y, i, w] + radius * dy
             rays[RAY_DX, k, w], rays[RAY_DY, k, w], rays[RAY_OX, k, w], rays[RAY_OY, k, w] = dx, dy, ox, oy
             rays[RAY_BEST, k, w] = INF
             ex = ox + reach * dx
             ey = oy + reach * dy
-            wall += 1 if (ex < 0.0) | (ex > side) | (ey < 0.0) | (ey > side) else 0
-        if wall > 0:
+            wall |= (ex < ZERO) | (ex > side) | (ey < ZERO) | (ey > side)
+        if wall:
             for w in range(lanes):
                 rays[RAY_BEST, k, w] = ray_walls(rays[RAY_OX, k, w], rays[RAY_OY, k, w], rays[RAY_DX, k, w],
                                                  rays[RAY_DY, k, w], side)
     cast_robots(rob, d2, i, radius, ir_cos, ir_sin, cast_range, rays, rel)
     mask = union_mask(grid, rob, i)
     n_cyl = cylinders.shape[0]
+    box_reach2 = (radius + reach) * (radius + reach)
     for q in range(n_cyl):
         if mask & obstacle_bit(q):
             for k in range(ir_cos.shape[0]):
@@ -166,13 +172,13 @@ def cast_ir_lanes(rob: np.ndarray, d2: np.ndarray, i: int, radius: float, ir_cos
         if mask & obstacle_bit(n_cyl + b):
             bx, by, ux, uy = boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3]
             half_len, half_thick = boxes[b, 4], boxes[b, 5]
-            near = 0
+            near = False
             for w in range(lanes):  # the box within the rays' reach of the centre: radius + cast_range
                 rx, ry = rob[F_X, i, w] - bx, rob[F_Y, i, w] - by
-                along = max(abs(rx * ux + ry * uy) - half_len, 0.0)
-                across = max(abs(-rx * uy + ry * ux) - half_thick, 0.0)
-                near += 1 if along * along + across * across < (radius + reach) ** 2 else 0
-            for k in range(ir_cos.shape[0] if near > 0 else 0):
+                along = max(abs(rx * ux + ry * uy) - half_len, ZERO)
+                across = max(abs(-rx * uy + ry * ux) - half_thick, ZERO)
+                near |= along * along + across * across < box_reach2
+            for k in range(ir_cos.shape[0] if near else 0):
                 for w in range(lanes):
                     hit = ray_box(rays[RAY_OX, k, w], rays[RAY_OY, k, w], rays[RAY_DX, k, w], rays[RAY_DY, k, w],
                                   bx, by, ux, uy, half_len, half_thick)
@@ -183,11 +189,11 @@ def cast_ir_lanes(rob: np.ndarray, d2: np.ndarray, i: int, radius: float, ir_cos
 def cast_cylinder(rays: np.ndarray, k: int, cx: float, cy: float, radius: float, reach: float) -> None:
     """Lower ray k's best hits to a circle at (cx, cy) (a cylinder), if any lane meets it within ``reach``."""
     lanes = rays.shape[2]
-    near = 0
+    near = False
     for w in range(lanes):
-        near += 1 if circle_within(rays[RAY_OX, k, w], rays[RAY_OY, k, w], rays[RAY_DX, k, w], rays[RAY_DY, k, w],
-                              cx, cy, radius, reach) else 0
-    if near > 0:
+        near |= circle_within(rays[RAY_OX, k, w], rays[RAY_OY, k, w], rays[RAY_DX, k, w], rays[RAY_DY, k, w],
+                              cx, cy, radius, reach)
+    if near:
         for w in range(lanes):
             hit = ray_circle(rays[RAY_OX, k, w], rays[RAY_OY, k, w], rays[RAY_DX, k, w], rays[RAY_DY, k, w],
                              cx, cy, radius)
@@ -204,13 +210,14 @@ def cast_robots(rob: np.ndarray, d2: np.ndarray, i: int, radius: float, ir_cos: 
     b = radius - p, c = d^2 - 2 radius p and b^2 - c = radius^2 - d^2 + p^2.
     """
     n, lanes = rob.shape[1], rob.shape[2]
-    robot_reach2 = (2.0 * radius + cast_range) ** 2
+    robot_reach2 = (TWO * radius + cast_range * REACH_MARGIN) * (TWO * radius + cast_range * REACH_MARGIN)
     r2 = radius * radius
+    diameter = TWO * radius
     for j in range(n):
-        near = 0
+        near = False
         for w in range(lanes):
-            near += 1 if d2[i, j, w] < robot_reach2 else 0
-        if j == i or near == 0:
+            near |= d2[i, j, w] < robot_reach2
+        if j == i or not near:
             continue
         for w in range(lanes):
             c, s = rob[F_COS, i, w], rob[F_SIN, i, w]
@@ -224,6 +231,6 @@ def cast_robots(rob: np.ndarray, d2: np.ndarray, i: int, radius: float, ir_cos: 
                 dd = d2[i, j, w]
                 p = rel[0, w] * ck + rel[1, w] * sk
                 disc = r2 - dd + p * p
-                hit = select((p < radius) | (disc < 0.0), INF, p - radius - math.sqrt(select(disc < 0.0, 0.0, disc)))
-                hit = select(dd - 2.0 * radius * p <= 0.0, 0.0, hit)
+                hit = select((p < radius) | (disc < ZERO), INF, p - radius - math.sqrt(select(disc < ZERO, ZERO, disc)))
+                hit = select(dd - diameter * p <= ZERO, ZERO, hit)
                 rays[RAY_BEST, k, w] = min(rays[RAY_BEST, k, w], hit)

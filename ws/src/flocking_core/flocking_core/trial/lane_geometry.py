@@ -1,8 +1,8 @@
-"""Ray casts and disc pushes of ``world.geometry`` without branches, for the lane kernels (numba, m).
+"""Ray casts and disc pushes of ``world.geometry`` without branches, for the lane kernels (numba, float32, m).
 
 Each is ``geometry``'s function of the same name with its early returns written as selects, so
-that a loop over lanes calling it becomes SIMD code; the results are the same numbers (the same
-operations), except where a comment says otherwise.
+that a loop over lanes calling it becomes SIMD code; the same operations in float32 (every
+argument a float32), except where a comment says otherwise.
 """
 from __future__ import annotations
 
@@ -10,9 +10,7 @@ import math
 
 from numba import njit
 
-from flocking_core.trial.lane_math import select
-
-INF = math.inf
+from flocking_core.trial.lane_math import INF, ONE, TINY, ZERO, select
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -23,17 +21,17 @@ def ray_circle(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float,
     b = fx * dx + fy * dy
     c = fx * fx + fy * fy - radius * radius
     disc = b * b - c
-    hit = select((b > 0.0) | (disc < 0.0), INF, -b - math.sqrt(select(disc < 0.0, 0.0, disc)))
-    return select(c <= 0.0, 0.0, hit)
+    hit = select((b > ZERO) | (disc < ZERO), INF, -b - math.sqrt(select(disc < ZERO, ZERO, disc)))
+    return select(c <= ZERO, ZERO, hit)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def slab(origin: float, direction: float, half: float, t_near: float, t_far: float) -> tuple[float, float]:
     """Clip the ray parameter interval [t_near, t_far] to one slab |origin + t*direction| <= half."""
-    flat = abs(direction) < 1e-12
-    safe = select(flat, 1.0, direction)
-    t1 = (-half - origin) / safe
-    t2 = (half - origin) / safe
+    flat = abs(direction) < TINY
+    inv = ONE / select(flat, ONE, direction)  # one division, two products (geometry divides twice)
+    t1 = (-half - origin) * inv
+    t2 = (half - origin) * inv
     lo = select(t1 > t2, t2, t1)
     hi = select(t1 > t2, t1, t2)
     outside = (origin < -half) | (origin > half)
@@ -50,18 +48,18 @@ def ray_box(ox: float, oy: float, dx: float, dy: float, bx: float, by: float, ux
     ry = oy - by
     t_near, t_far = slab(rx * ux + ry * uy, dx * ux + dy * uy, half_len, -INF, INF)
     t_near, t_far = slab(-rx * uy + ry * ux, -dx * uy + dy * ux, half_thick, t_near, t_far)
-    return select((t_near > t_far) | (t_far < 0.0), INF, select(t_near > 0.0, t_near, 0.0))
+    return select((t_near > t_far) | (t_far < ZERO), INF, select(t_near > ZERO, t_near, ZERO))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def ray_walls(ox: float, oy: float, dx: float, dy: float, side: float) -> float:
     """Distance along the unit ray (o, d), starting inside the arena, to its walls."""
-    tx = select(dx > 1e-12, (side - ox) / select(dx > 1e-12, dx, 1.0),
-                select(dx < -1e-12, -ox / select(dx < -1e-12, dx, 1.0), INF))
-    ty = select(dy > 1e-12, (side - oy) / select(dy > 1e-12, dy, 1.0),
-                select(dy < -1e-12, -oy / select(dy < -1e-12, dy, 1.0), INF))
+    tx = select(dx > TINY, (side - ox) / select(dx > TINY, dx, ONE),
+                select(dx < -TINY, -ox / select(dx < -TINY, dx, ONE), INF))
+    ty = select(dy > TINY, (side - oy) / select(dy > TINY, dy, ONE),
+                select(dy < -TINY, -oy / select(dy < -TINY, dy, ONE), INF))
     t = select(ty < tx, ty, tx)
-    return select(t > 0.0, t, 0.0)
+    return select(t > ZERO, t, ZERO)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -73,10 +71,10 @@ def push_from_cylinder(x: float, y: float, radius: float, cx: float, cy: float,
     reach = radius + cr
     d2 = ddx * ddx + ddy * ddy
     d = math.sqrt(d2)
-    tiny = d < 1e-12
-    ddx = select(tiny, 1.0, ddx)
-    ddy = select(tiny, 0.0, ddy)
-    d = select(tiny, 1.0, d)
+    tiny = d < TINY
+    ddx = select(tiny, ONE, ddx)
+    ddy = select(tiny, ZERO, ddy)
+    d = select(tiny, ONE, d)
     inside = d2 < reach * reach
     return select(inside, cx + ddx / d * reach, x), select(inside, cy + ddy / d * reach, y)
 
@@ -95,11 +93,11 @@ def push_from_box(x: float, y: float, radius: float, bx: float, by: float, ux: f
     ddy = y - qy
     d2 = ddx * ddx + ddy * ddy
     d = math.sqrt(d2)
-    tiny = d < 1e-12
+    tiny = d < TINY
     across = -rx * uy + ry * ux
-    sign = select(across >= 0.0, 1.0, -1.0)
+    sign = select(across >= ZERO, ONE, -ONE)
     shift = half_thick + radius - abs(across)
-    safe = select(tiny, 1.0, d)
+    safe = select(tiny, ONE, d)
     nx = select(tiny, x + sign * -uy * shift, qx + ddx / safe * radius)
     ny = select(tiny, y + sign * ux * shift, qy + ddy / safe * radius)
     inside = d2 < radius * radius

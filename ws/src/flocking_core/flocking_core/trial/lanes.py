@@ -7,7 +7,7 @@ parallel (``prange``); block b takes trials b, b + B, b + 2B, ... of the batch. 
 trial follows the exact kernel's rules (``trial.lane_cycle``); its random draws (start poses,
 failures) are the exact kernel's, keyed by the trial's seed, and its arithmetic does not depend on
 the lane, the block or the other trials: a result still depends only on its spec, but it is not
-the exact engine's bit for bit (see ``trial.lane_cycle``).
+the exact engine's bit for bit (float32 lanes; see ``trial.lane_cycle``).
 """
 from __future__ import annotations
 
@@ -19,13 +19,11 @@ from flocking_core.trial.lane_cycle import (
     F_BX,
     F_BY,
     F_H,
-    F_PATH,
     F_X,
     F_Y,
     L_BOIDS,
     L_C,
     L_CENTRING,
-    L_FAILURES,
     L_INV_N,
     L_K0,
     L_K1,
@@ -34,7 +32,6 @@ from flocking_core.trial.lane_cycle import (
     L_M2,
     L_N,
     L_P,
-    L_SPREAD,
     L_V,
     LANE_FIELDS,
     ROB_FIELDS,
@@ -43,6 +40,7 @@ from flocking_core.trial.lane_cycle import (
 )
 from flocking_core.trial.lane_law import lane_commands
 from flocking_core.trial.lane_motion import lane_drive, lane_end_cycle
+from flocking_core.trial.lane_shapes import lane_shapes
 from flocking_core.trial.loop import R_REMAINING, R_START_REMAINING, mark_start, remaining_distance, score_trial
 from flocking_core.trial.records import RobotArrays, TaskRules, TrialInputs, TrialOutputs, WorldArrays
 from flocking_core.trial.task import draw_failures
@@ -59,14 +57,19 @@ def run_lanes(trials: TrialInputs, world: WorldArrays, robot: RobotArrays, task:
 
 @njit(cache=True, error_model="numpy")
 def load_lane(trials: TrialInputs, k: int, w: int, world: WorldArrays, robot: RobotArrays, task: TaskRules,
-              rob: np.ndarray, lane: np.ndarray, failed: np.ndarray, entered: np.ndarray, fail_step: np.ndarray,
-              goal_step: np.ndarray, entered_count: np.ndarray, start_remaining: np.ndarray) -> bool:
-    """Put trial ``k`` into lane ``w`` at its start poses; False (and a NaN result row) if its robots do not fit."""
+              rob: np.ndarray, lane: np.ndarray, sums: np.ndarray, failed: np.ndarray, entered: np.ndarray,
+              fail_step: np.ndarray, goal_step: np.ndarray, entered_count: np.ndarray,
+              start_remaining: np.ndarray) -> bool:
+    """Put trial ``k`` into lane ``w`` at its start poses; False (and a NaN result row) if its robots do not fit.
+
+    ``sums`` (n + 2, W; float64): each robot's path (m), then the spread sum (m) and the failures.
+    """
     n = world.robots
     px, py, heading = np.empty(n), np.empty(n), np.empty(n)
     if not sample_start_poses(trials.seeds[k], world.start_area, n, robot.radius, START_CLEARANCE, px, py, heading):
         return False
     rob[:, :, w] = 0.0
+    sums[:, w] = 0.0
     rob[F_X, :, w] = px
     rob[F_Y, :, w] = py
     rob[F_H, :, w] = heading
@@ -88,16 +91,18 @@ def load_lane(trials: TrialInputs, k: int, w: int, world: WorldArrays, robot: Ro
 
 
 @njit(cache=True, error_model="numpy")
-def score_lane(k: int, w: int, step: int, rob: np.ndarray, lane: np.ndarray,
+def score_lane(k: int, w: int, step: int, rob: np.ndarray, sums: np.ndarray,
                failed: np.ndarray, entered: np.ndarray, fail_step: np.ndarray, goal_step: np.ndarray,
                task: TaskRules, world: WorldArrays, start_remaining: float, out: TrialOutputs) -> None:
     """Score lane ``w``'s trial ``k`` after ``step`` cycles into row k of the outputs."""
-    path = rob[F_PATH, :, w].copy()
+    n = rob.shape[1]
+    path = sums[:n, w].copy()
     ent = entered[:, w].copy()
-    score_trial(step, task.dt, lane[L_SPREAD, w], path, ent, task.goal_count, task.weights,
-                int(lane[L_FAILURES, w]), out.results[k])
-    out.results[k, R_REMAINING] = remaining_distance(rob[F_X, :, w].copy(), rob[F_Y, :, w].copy(), world.goal_area,
-                                                     ent, failed[:, w].copy(), task.goal_count)
+    score_trial(step, task.dt, sums[n, w], path, ent, task.goal_count, task.weights, int(sums[n + 1, w]),
+                out.results[k])
+    out.results[k, R_REMAINING] = remaining_distance(rob[F_X, :, w].astype(np.float64),
+                                                     rob[F_Y, :, w].astype(np.float64), world.goal_area, ent,
+                                                     failed[:, w].copy(), task.goal_count)
     out.results[k, R_START_REMAINING] = start_remaining
     out.fail_step[k] = fail_step[:, w]
     out.goal_step[k] = goal_step[:, w]
@@ -106,16 +111,16 @@ def score_lane(k: int, w: int, step: int, rob: np.ndarray, lane: np.ndarray,
 
 @njit(cache=True, error_model="numpy")
 def next_trial(trials: TrialInputs, k: int, blocks: int, w: int, world: WorldArrays, robot: RobotArrays,
-               task: TaskRules, rob: np.ndarray, lane: np.ndarray, failed: np.ndarray, entered: np.ndarray,
-               fail_step: np.ndarray, goal_step: np.ndarray, counts: np.ndarray, remaining: np.ndarray,
-               out: TrialOutputs) -> int:
+               task: TaskRules, rob: np.ndarray, lane: np.ndarray, sums: np.ndarray, failed: np.ndarray,
+               entered: np.ndarray, fail_step: np.ndarray, goal_step: np.ndarray, counts: np.ndarray,
+               remaining: np.ndarray, out: TrialOutputs) -> int:
     """Load the block's first trial from ``k`` on whose robots fit into lane ``w``; returns it, -1 for none left.
 
     Trials that do not fit get a NaN result row; a lane left without a trial has its robots failed (frozen).
     """
     while k < trials.params.shape[0]:
-        if load_lane(trials, k, w, world, robot, task, rob, lane, failed, entered, fail_step, goal_step, counts,
-                     remaining):
+        if load_lane(trials, k, w, world, robot, task, rob, lane, sums, failed, entered, fail_step, goal_step,
+                     counts, remaining):
             return k
         out.results[k, :] = np.nan
         k += blocks
@@ -131,32 +136,35 @@ def run_block(trials: TrialInputs, b: int, blocks: int, world: WorldArrays, robo
     A numba kernel: one cycle of every lane a loop pass, the scratch allocated once.
     """
     n = world.robots
-    rob = np.zeros((ROB_FIELDS, n, lanes))
+    shapes = lane_shapes(world, robot, task)
+    f32 = np.float32
+    rob = np.zeros((ROB_FIELDS, n, lanes), dtype=f32)
     for i in range(n):  # idle lanes: robots apart inside any arena, failed
         rob[F_X, i, :] = 0.3 * (i % 8 + 1)
         rob[F_Y, i, :] = 0.3 * (i // 8 + 1)
-    lane = np.zeros((LANE_FIELDS, lanes))
+    lane = np.zeros((LANE_FIELDS, lanes), dtype=f32)
+    sums = np.zeros((n + 2, lanes))
     failed = np.ones((n, lanes), dtype=np.bool_)
     entered = np.zeros((n, lanes), dtype=np.bool_)
     fail_step = np.full((n, lanes), -1, dtype=np.int64)
     goal_step = np.full((n, lanes), -1, dtype=np.int64)
-    d2 = np.zeros((n, n, lanes))
-    dist = np.ones((2, n, n, lanes))
-    rank = np.zeros((n, lanes))
-    rel = np.zeros((2, lanes))
-    tmp = np.zeros((SCRATCH_FIELDS, lanes))
-    rays = np.zeros((5, robot.ir_cos.shape[0], lanes))
-    res = np.zeros((3, lanes))
+    d2 = np.zeros((n, n, lanes), dtype=f32)
+    dist = np.ones((2, n, n, lanes), dtype=f32)
+    rank = np.zeros((n, lanes), dtype=f32)
+    rel = np.zeros((2, lanes), dtype=f32)
+    tmp = np.zeros((SCRATCH_FIELDS, lanes), dtype=f32)
+    rays = np.zeros((5, robot.ir_cos.shape[0], lanes), dtype=f32)
+    res = np.zeros((3, lanes), dtype=f32)
     pushed = np.zeros((n, lanes), dtype=np.bool_)
     moved = np.zeros(lanes, dtype=np.bool_)
-    spread, working, new = np.zeros(lanes), np.zeros(lanes), np.zeros(lanes)
+    spread, working, new = np.zeros(lanes, dtype=f32), np.zeros(lanes, dtype=f32), np.zeros(lanes)
     counts, remaining = np.zeros(lanes), np.zeros(lanes)
     steps = np.zeros(lanes, dtype=np.int64)
     trial = np.full(lanes, -1, dtype=np.int64)
     k = b
     for w in range(lanes):
-        trial[w] = next_trial(trials, k, blocks, w, world, robot, task, rob, lane, failed, entered, fail_step,
-                              goal_step, counts, remaining, out)
+        trial[w] = next_trial(trials, k, blocks, w, world, robot, task, rob, lane, sums, failed, entered,
+                              fail_step, goal_step, counts, remaining, out)
         k = trial[w] + blocks if trial[w] >= 0 else trials.params.shape[0]
     active = lanes
     while active > 0:
@@ -164,26 +172,26 @@ def run_block(trials: TrialInputs, b: int, blocks: int, world: WorldArrays, robo
         for w in range(lanes):  # trials over (at their start too), scored and replaced
             t = trial[w]
             while t >= 0 and (counts[w] >= task.goal_count or steps[w] >= trials.max_steps[t]):
-                score_lane(t, w, steps[w], rob, lane, failed, entered, fail_step, goal_step, task, world,
+                score_lane(t, w, steps[w], rob, sums, failed, entered, fail_step, goal_step, task, world,
                            remaining[w], out)
-                t = next_trial(trials, k, blocks, w, world, robot, task, rob, lane, failed, entered, fail_step,
-                               goal_step, counts, remaining, out)
+                t = next_trial(trials, k, blocks, w, world, robot, task, rob, lane, sums, failed, entered,
+                               fail_step, goal_step, counts, remaining, out)
                 k = t + blocks if t >= 0 else trials.params.shape[0]
                 steps[w] = 0
             trial[w] = t
             if t >= 0:
                 active += 1
-                lane[L_FAILURES, w] += draw_failures(trials.seeds[t], steps[w], task.period_steps, trials.theta[t],
+                sums[n + 1, w] += draw_failures(trials.seeds[t], steps[w], task.period_steps, trials.theta[t],
                                                      task.failure_cap, failed[:, w], fail_step[:, w])
         if active == 0:
             break
         spread_and_distances(rob, failed, d2, dist, spread, working)
         for w in range(lanes):
-            lane[L_SPREAD, w] += spread[w]
+            sums[n, w] += spread[w]
         rob[F_BX] = rob[F_X]
         rob[F_BY] = rob[F_Y]
-        lane_commands(rob, lane, failed, d2, dist, world, robot, tmp, rays, res, rank, rel)
-        lane_drive(rob, failed, robot, world, task.dt, pushed, moved)
+        lane_commands(rob, lane, failed, d2, dist, shapes, tmp, rays, res, rank, rel)
+        lane_drive(rob, failed, shapes, pushed, moved)
         steps += 1
-        lane_end_cycle(rob, failed, entered, goal_step, steps, world.goal_area, new)
+        lane_end_cycle(rob, failed, entered, goal_step, steps, world.goal_area, sums, new)
         counts += new
