@@ -7,6 +7,7 @@ import pytest
 
 from flocking_core.ld.params import LDParams
 from flocking_core.trial.engine import BatchEngine
+from flocking_core.trial.kernel import ROBOT_BLOCK_ROBOTS
 from flocking_core.trial.spec import SpecError, TrialSpec
 from flocking_core.trial.task import failure_counter, mean_working_distance, spread_of_points
 from flocking_core.world.cell_contacts import resolve_contacts_cells
@@ -32,10 +33,12 @@ def lattice_and_random(seed, n, spacing, side=6.7):
     return points[:, 0].copy(), points[:, 1].copy(), rng.uniform(-math.pi, math.pi, n)
 
 
-@pytest.mark.parametrize("seed, n, sensor_range, limit", [(0, 40, 2.0, 4), (1, 120, 0.5, 9), (2, 200, 3.0, 200),
-                                                          (3, 60, 1.0, 0)])
-def test_neighbours_are_the_same_in_the_same_order(seed, n, sensor_range, limit):
-    px, py, heading = lattice_and_random(seed, n, sensor_range)  # lattice points lie on cell borders
+@pytest.mark.parametrize("seed, n, sensor_range, limit, side", [(0, 40, 2.0, 4, 6.7), (1, 120, 0.5, 9, 6.7),
+                                                                (2, 200, 3.0, 200, 6.7), (3, 60, 1.0, 0, 6.7),
+                                                                (5, 600, 2.0, 4, 5.0), (7, 300, 1.0, 6, 3.0)])
+def test_neighbours_are_the_same_in_the_same_order(seed, n, sensor_range, limit, side):
+    """Sparse and dense swarms (the last two: the outer ring of the 5 x 5 cells mostly skipped)."""
+    px, py, heading = lattice_and_random(seed, n, sensor_range, side)  # lattice points lie on cell borders
     cos_h, sin_h = np.cos(heading), np.sin(heading)
     d2 = np.empty((n, n))
     pairwise_d2(px, py, d2)
@@ -200,3 +203,16 @@ def test_engine_trials_of_a_larger_swarm_are_identical_with_cells():
     assert sampled[0].I == sampled[1].I != exact.I and abs(sampled[0].I / exact.I - 1.0) < 0.02
     assert sampled[0].trajectory is not None and exact.trajectory is not None
     assert np.array_equal(sampled[0].trajectory.poses, exact.trajectory.poses)
+
+
+def test_a_big_trial_with_its_robots_in_parallel_blocks_is_identical():
+    """From ROBOT_BLOCK_ROBOTS robots, one trial on two threads runs its commands in blocks: the same trial."""
+    world = world_from_dict({"name": "big", "arena_side": 30.0, "robots": ROBOT_BLOCK_ROBOTS,
+                             "start_area": {"corner": [0, 0], "size": 21.0},
+                             "goal_area": {"corner": [24, 24], "size": 6.0},
+                             "cylinders": [{"x": 22.0, "y": 12.0, "radius": 0.5}]})
+    spec = TrialSpec(seed=3, theta=0.05, timeout=4.0, record=True)
+    one, two = (BatchEngine(world, threads=threads, spread_pairs=4096).run([spec])[0] for threads in (1, 2))
+    assert (one.T, one.D, one.I, one.C, one.failures) == (two.T, two.D, two.I, two.C, two.failures)
+    assert one.trajectory is not None and two.trajectory is not None
+    assert np.array_equal(one.trajectory.poses, two.trajectory.poses)

@@ -1,9 +1,9 @@
 """Every working robot's command of one cycle on the cell-list path (numba).
 
 A robot's sensing, IR casts and controller update read the poses of the cycle and write only its
-own state row and wheel speeds, so any range of robots can be run on its own. (Chunks of robots
-run in parallel, one trial on two threads, gave identical results but were slower on the shared
-2-core machine: the per-cycle thread launches cost more than they saved; docs/SCALE.md.)
+own state row and wheel speeds, so any range of robots can be run on its own: ``cell_commands_parallel``
+runs blocks of robots on the numba threads, one trial on several cores, with identical results. It pays
+for big swarms only: a parallel launch a cycle costs tens of microseconds (``kernel.ROBOT_BLOCK_ROBOTS``).
 The per-robot code after the sensing is also in ``kernel.simulate_trial``'s direct loop: an inlined
 helper shared by both, taking arrays or records, made the engine 20-40 % slower (numba reference-counts
 every array argument of an inlined call in the robot loop), so each loop keeps its own copy.
@@ -11,7 +11,7 @@ every array argument of an inlined call in the robot loop), so each loop keeps i
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from flocking_core.ld.controller import controller_update
 from flocking_core.ld.law import CONTROLLER_BOIDS
@@ -45,7 +45,7 @@ def cell_commands(lo: int, hi: int, swarm: Swarm, params: np.ndarray, controller
     head_x, head_y = np.zeros(size), np.zeros(size)
     ir = np.empty(ir_cos.shape[0])
     visit = np.zeros((25, 2), dtype=np.int64)
-    near = np.zeros(max(n, 1), dtype=np.int64)
+    near = np.empty(max(n, 1), dtype=np.int64)
     for i in range(lo, hi):
         if failed[i]:
             left[i] = 0.0
@@ -64,3 +64,13 @@ def cell_commands(lo: int, hi: int, swarm: Swarm, params: np.ndarray, controller
         left[i], right[i] = controller_update(state, i, px[i], py[i], heading[i], params, count, ranges, bear_x,
                                               bear_y, head_x, head_y, gx, gy, ir, ir_left, ir_front, ir_trigger,
                                               avoid_speed, max_wheel, controller, hold_spin)
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def cell_commands_parallel(blocks: int, swarm: Swarm, params: np.ndarray, controller: int, sensing: Sensing, seed: int,
+                           step: int, grids: SortedGrids, world: WorldArrays, robot: RobotArrays) -> None:
+    """``cell_commands`` of every robot, in ``blocks`` blocks of consecutive robots run in parallel (prange)."""
+    n = swarm.px.shape[0]
+    for b in prange(blocks):
+        cell_commands(b * n // blocks, (b + 1) * n // blocks, swarm, params, controller, sensing, seed, step, grids,
+                      world, robot)

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit, prange
 
 from flocking_core.ld.law import CONTROLLERS, FRONT_SECTOR
-from flocking_core.trial.kernel import simulate_trial
+from flocking_core.trial.kernel import ROBOT_BLOCK_ROBOTS, simulate_trial
 from flocking_core.trial.lanes import run_lanes
 from flocking_core.trial.loop import (
     R_STEPS,
@@ -43,7 +43,15 @@ def _run_batch(trials: TrialInputs, world: WorldArrays, robot: RobotArrays, task
                spread_pairs: int, out: TrialOutputs) -> None:
     """Every trial of a batch (row k of the per-trial arrays), in parallel; see ``simulate_trial``."""
     for k in prange(trials.params.shape[0]):
-        simulate_trial(trials, k, world, robot, task, cells, spread_pairs, out)
+        simulate_trial(trials, k, world, robot, task, cells, spread_pairs, 0, out)
+
+
+@njit(cache=True, error_model="numpy")
+def _run_blocked(trials: TrialInputs, world: WorldArrays, robot: RobotArrays, task: TaskRules, spread_pairs: int,
+                 blocks: int, out: TrialOutputs) -> None:
+    """Every trial of a batch in turn on the cell path, each cycle's commands in ``blocks`` parallel blocks."""
+    for k in range(trials.params.shape[0]):
+        simulate_trial(trials, k, world, robot, task, True, spread_pairs, blocks, out)
 
 
 def robot_arrays(robot: RobotModel) -> RobotArrays:
@@ -167,7 +175,16 @@ class BatchEngine:
                          for spec in specs], dtype=bool)
 
     def _run_exact(self, trials: TrialInputs, task: TaskRules, out: TrialOutputs) -> None:
-        """Run the exact kernel (``kernel.simulate_trial``) over every trial."""
+        """Run the exact kernel (``kernel.simulate_trial``) over every trial.
+
+        Fewer cell-path trials than threads, of ROBOT_BLOCK_ROBOTS robots or more: one trial at a time,
+        its robots' commands in blocks on every thread (4 a thread, taken dynamically); else a trial a thread.
+        """
+        threads = numba.get_num_threads()
+        if self.cells and threads > 1 and self.world.robots >= ROBOT_BLOCK_ROBOTS and trials.params.shape[0] < threads:
+            with numba.parallel_chunksize(1):
+                _run_blocked(trials, self._world, self._robot, task, self.spread_pairs, 4 * threads, out)
+            return
         with numba.parallel_chunksize(self.chunk_size):
             _run_batch(trials, self._world, self._robot, task, self.cells, self.spread_pairs, out)
 

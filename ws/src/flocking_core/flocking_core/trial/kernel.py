@@ -13,7 +13,7 @@ from numba import njit
 
 from flocking_core.ld.controller import STATE_SIZE, controller_update
 from flocking_core.ld.law import CONTROLLER_BOIDS, I_M, I_N
-from flocking_core.trial.commands import cell_commands
+from flocking_core.trial.commands import cell_commands, cell_commands_parallel
 from flocking_core.trial.loop import (
     R_REMAINING,
     R_START_REMAINING,
@@ -41,10 +41,12 @@ from flocking_core.world.kinematics import drive_step
 from flocking_core.world.sensing import SENSOR_RANGE, cast_ir, goal_vector, pairwise_d2, sense_neighbours
 from flocking_core.world.start import START_CLEARANCE, sample_start_poses
 
+ROBOT_BLOCK_ROBOTS = 2000  # robots from which one trial's commands may run in parallel blocks (docs/SCALE.md)
+
 
 @njit(cache=True, error_model="numpy")
 def simulate_trial(trials: TrialInputs, k: int, world: WorldArrays, robot: RobotArrays, task: TaskRules, cells: bool,
-                   spread_pairs: int, out: TrialOutputs) -> None:
+                   spread_pairs: int, robot_blocks: int, out: TrialOutputs) -> None:
     """Run trial ``k`` of a batch to its end; writes its result row, per-robot step indices and path lengths.
 
     Each cycle is ``flocking_core.trial.loop.begin_cycle``, every working robot's sensing and
@@ -58,6 +60,8 @@ def simulate_trial(trials: TrialInputs, k: int, world: WorldArrays, robot: Robot
     IR casts, the contacts and the spread run over cell lists (``flocking_core.world.cells``):
     identical results, O(n) memory. ``spread_pairs`` > 0 estimates the spread I of a cycle from
     that many random pairs once there are more working pairs (changes I and C; 0: exact, default).
+    ``robot_blocks`` > 1 (cell path only, never inside a parallel loop) runs each cycle's commands in
+    that many blocks on the numba threads (``commands.cell_commands_parallel``): identical results.
     """
     params = trials.params[k]
     theta, seed, max_steps, controller = trials.theta[k], trials.seeds[k], trials.max_steps[k], trials.controller[k]
@@ -136,7 +140,9 @@ def simulate_trial(trials: TrialInputs, k: int, world: WorldArrays, robot: Robot
             before_y[i] = py[i]
             cos_h[i] = math.cos(heading[i])
             sin_h[i] = math.sin(heading[i])
-        if cells:
+        if cells and robot_blocks > 1:
+            cell_commands_parallel(robot_blocks, swarm, params, controller, sensing, seed, step, grids, world, robot)
+        elif cells:
             cell_commands(0, n, swarm, params, controller, sensing, seed, step, grids, world, robot)
         for i in range(0 if cells else n):
             if failed[i]:

@@ -5,7 +5,10 @@ seen by the pairs after it. Here each round first lists, from a grid, the pairs 
 2 * (radius + slack) and takes them in (i, j) order; a pair the direct loop pushes is always
 listed as long as neither robot has moved more than ``slack`` since the listing, and when a push
 moves one farther, the pairs after it are listed again from the poses of that moment. The
-pushes, their order and the poses are therefore identical (test_cells.py checks it).
+pushes, their order and the poses are therefore identical (test_cells.py checks it). A round
+takes the previous round's list again when that list is a full one (no listing after a push
+within the round) and no robot has moved more than the slack since it was made: the same
+argument covers it, and most rounds of a big swarm then cost no listing.
 """
 from __future__ import annotations
 
@@ -75,11 +78,15 @@ def resolve_contacts_cells(px: np.ndarray, py: np.ndarray, movable: np.ndarray, 
         pushed[i] = False
         if movable[i]:
             px[i], py[i] = push_out_of_obstacles(px[i], py[i], radius, side, cylinders, boxes, grid)
+    pairs = np.empty((0, 2), dtype=np.int64)
+    listed_all = False  # whether ``pairs`` lists every pair from (0, 1) on, from the poses ``snap``
     for _ in range(iterations):
         moved = False
-        pairs = close_pairs(px, py, 2.0 * (radius + slack), 0, -1, start, coords, key, visit, key)
-        snap[0, :] = px
-        snap[1, :] = py
+        if not listed_all:
+            pairs = close_pairs(px, py, 2.0 * (radius + slack), 0, -1, start, coords, key, visit, key)
+            snap[0, :] = px
+            snap[1, :] = py
+            listed_all = True
         p = 0
         while p < pairs.shape[0]:
             i = pairs[p, 0]
@@ -111,12 +118,15 @@ def resolve_contacts_cells(px: np.ndarray, py: np.ndarray, movable: np.ndarray, 
                 snap[0, :] = px
                 snap[1, :] = py
                 p = 0
+                listed_all = False
         if not moved:
             break
         for i in range(n):
             if pushed[i]:
                 px[i], py[i] = push_out_of_obstacles(px[i], py[i], radius, side, cylinders, boxes, grid)
                 pushed[i] = False
+                if (px[i] - snap[0, i]) ** 2 + (py[i] - snap[1, i]) ** 2 > slack * slack:
+                    listed_all = False
 
 
 @njit(cache=True, error_model="numpy")

@@ -12,28 +12,22 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from flocking_core.world.cells import query_runs
+from flocking_core.world.cells import query_runs, ring_runs
 from flocking_core.world.geometry import grid_mask
 from flocking_core.world.sensing import ir_clamp, ir_obstacles, ir_robot, ir_walls, neighbour_bearings
 
+RING_MARGIN = 1.0 - 1e-9  # the outer ring is skipped once the list's worst squared range is below (h^2 * this)
 
-@njit(cache=True, error_model="numpy")
-def sense_neighbours_cells(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray,
-                           sensor_range: float, limit: int, range_noise: float, bearing_noise: float, seed: int,
-                           step: int, h: float, start: np.ndarray, coords: np.ndarray, visit: np.ndarray,
-                           order: np.ndarray, ranges: np.ndarray, bear_x: np.ndarray, bear_y: np.ndarray) -> int:
-    """``sensing.sense_neighbours`` of robot ``i`` over a sorted grid (cells of side ``h`` >= sensor_range / 2, m).
 
-    ``start``, ``coords``: the grid (``cells.sort_cells``); ``visit`` (25, 2): scratch. Returns k.
-    Cells of half the range: the 5 x 5 cells scanned cover 6.25 M^2 against 9 M^2 for 3 x 3.
+@njit(cache=True, error_model="numpy", inline="always")
+def _insert_runs(i: int, x: float, y: float, runs: int, visit: np.ndarray, coords: np.ndarray, limit: int,
+                 count: int, worst: float, order: np.ndarray, ranges: np.ndarray) -> tuple[int, float]:
+    """Insert the robots of ``visit``'s first ``runs`` runs into the list (order, ranges) of robot ``i`` at (x, y).
+
+    Insertion by (squared distance, index), at most ``limit`` entries, of the robots not farther
+    than ``worst`` (m^2); returns the new (count, worst).
     """
-    x = px[i]
-    y = py[i]
-    span = 1 if h >= sensor_range else 2
-    range2 = sensor_range * sensor_range
-    worst = range2  # no robot farther than this can enter the list any more (ties by index may)
-    count = 0
-    for q in range(query_runs(x, y, h, span, start, visit)):
+    for q in range(runs):
         for k in range(visit[q, 0], visit[q, 1]):
             ddx = coords[0, k] - x
             ddy = coords[1, k] - y
@@ -57,12 +51,42 @@ def sense_neighbours_cells(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.nda
                 count += 1
             if count == limit and limit > 0:
                 worst = ranges[limit - 1]
+    return count, worst
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def sense_neighbours_cells(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray,
+                           sensor_range: float, limit: int, range_noise: float, bearing_noise: float, seed: int,
+                           step: int, h: float, start: np.ndarray, coords: np.ndarray, visit: np.ndarray,
+                           order: np.ndarray, ranges: np.ndarray, bear_x: np.ndarray, bear_y: np.ndarray) -> int:
+    """``sensing.sense_neighbours`` of robot ``i`` over a sorted grid (cells of side ``h`` >= sensor_range / 2, m).
+
+    ``start``, ``coords``: the grid (``cells.sort_cells``); ``visit`` (25, 2): scratch. Returns k.
+    Cells of half the range: the 5 x 5 cells scanned cover 6.25 M^2 against 9 M^2 for 3 x 3; the
+    3 x 3 centre comes first, and the outer ring (every robot in it at least h away) is skipped
+    once ``limit`` robots nearer than h are listed: the list cannot change. Any scan order gives
+    the same list (insertion by distance and index, pruning only beyond the current worst).
+    """
+    x = px[i]
+    y = py[i]
+    range2 = sensor_range * sensor_range
+    worst = range2  # no robot farther than this can enter the list any more (ties by index may)
+    count = 0
+    if h >= sensor_range:
+        count, worst = _insert_runs(i, x, y, query_runs(x, y, h, 1, start, visit), visit, coords, limit, count,
+                                    worst, order, ranges)
+    else:
+        count, worst = _insert_runs(i, x, y, query_runs(x, y, h, 1, start, visit), visit, coords, limit, count,
+                                    worst, order, ranges)
+        if not (count == limit and limit > 0 and worst < h * h * RING_MARGIN):
+            count, worst = _insert_runs(i, x, y, ring_runs(x, y, h, start, visit), visit, coords, limit, count,
+                                        worst, order, ranges)
     neighbour_bearings(i, px, py, cos_h, sin_h, count, range_noise, bearing_noise, seed, step, order, ranges,
                        bear_x, bear_y)
     return count
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def cast_ir_cells(i: int, px: np.ndarray, py: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray, radius: float,
                   ir_cos: np.ndarray, ir_sin: np.ndarray, cast_range: float, min_range: float, max_range: float,
                   side: float, cylinders: np.ndarray, boxes: np.ndarray, grid: np.ndarray, h: float,

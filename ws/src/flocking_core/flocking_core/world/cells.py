@@ -117,3 +117,37 @@ def query_runs(x: float, y: float, h: float, span: int, start: np.ndarray, runs:
                 count += 1
             last = b
     return count
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def ring_runs(x: float, y: float, h: float, start: np.ndarray, runs: np.ndarray) -> int:
+    """Write the runs of ``coords`` holding the 16 cells exactly 2 cells from (x, y)'s cell into ``runs``.
+
+    The outer ring of ``query_runs``' 5 x 5 cells (span 2), whose 3 x 3 centre is span 1: rows -2
+    and +2 (each one run, two where it wraps), then columns -2 and +2 of rows -1..1. Every robot of
+    those cells is at least h (m, up to rounding) from (x, y). Returns the number of runs (<= 10).
+    """
+    side = int(math.sqrt(start.shape[0] - 1) + 0.5)
+    col = cell_coord(x, h)
+    row = cell_coord(y, h)
+    count = 0
+    for dr in (-2, 2):
+        base = ((row + dr) & (side - 1)) * side
+        last = -2
+        for dc in range(-2, 3):
+            b = base + ((col + dc) & (side - 1))
+            if b == last + 1:
+                runs[count - 1, 1] = start[b + 1]
+            else:
+                runs[count, 0] = start[b]
+                runs[count, 1] = start[b + 1]
+                count += 1
+            last = b
+    for dr in range(-1, 2):
+        base = ((row + dr) & (side - 1)) * side
+        for dc in (-2, 2):
+            b = base + ((col + dc) & (side - 1))
+            runs[count, 0] = start[b]
+            runs[count, 1] = start[b + 1]
+            count += 1
+    return count
