@@ -2,7 +2,8 @@
 
 ``BatchEngine(..., exact=False)`` runs its trials here. A block is W lanes; each lane runs one
 trial at a time, and when its trial ends (scored with ``loop.score_trial``) the lane takes the
-block's next waiting trial, so lanes stay busy whatever the trials' lengths. Blocks run in
+block's next waiting trial, so lanes stay busy whatever the trials' lengths; once none waits and
+half the lanes are idle, the block narrows to half its width (``MIN_LANES`` at least). Blocks run in
 parallel (``prange``); block b takes trials b, b + B, b + 2B, ... of the batch. Each lane's
 trial follows the exact kernel's rules (``trial.lane_cycle``); its random draws (start poses,
 failures) are the exact kernel's, keyed by the trial's seed, and its arithmetic does not depend on
@@ -40,7 +41,7 @@ from flocking_core.trial.lane_cycle import (
 )
 from flocking_core.trial.lane_law import lane_commands
 from flocking_core.trial.lane_motion import lane_drive, lane_end_cycle
-from flocking_core.trial.lane_shapes import lane_shapes
+from flocking_core.trial.lane_shapes import LaneShapes, lane_shapes
 from flocking_core.trial.loop import R_REMAINING, R_START_REMAINING, mark_start, remaining_distance, score_trial
 from flocking_core.trial.records import RobotArrays, TaskRules, TrialInputs, TrialOutputs, WorldArrays
 from flocking_core.trial.task import draw_failures
@@ -128,46 +129,85 @@ def next_trial(trials: TrialInputs, k: int, blocks: int, w: int, world: WorldArr
     return -1
 
 
+MIN_LANES = 32  # a block's tail narrows to this many lanes, no fewer (a narrower loop costs as much a cycle)
+
+
+@njit(cache=True, error_model="numpy")
+def new_block(n: int, lanes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                            np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return a block's per-lane state for ``lanes`` idle lanes (robots apart inside any arena, failed).
+
+    The state: (rob, lane, sums, failed, entered, fail_step, goal_step, counts, remaining, steps, trial).
+    """
+    rob = np.zeros((ROB_FIELDS, n, lanes), dtype=np.float32)
+    for i in range(n):
+        rob[F_X, i, :] = 0.3 * (i % 8 + 1)
+        rob[F_Y, i, :] = 0.3 * (i // 8 + 1)
+    return (rob, np.zeros((LANE_FIELDS, lanes), dtype=np.float32), np.zeros((n + 2, lanes)),
+            np.ones((n, lanes), dtype=np.bool_), np.zeros((n, lanes), dtype=np.bool_),
+            np.full((n, lanes), -1, dtype=np.int64), np.full((n, lanes), -1, dtype=np.int64), np.zeros(lanes),
+            np.zeros(lanes), np.zeros(lanes, dtype=np.int64), np.full(lanes, -1, dtype=np.int64))
+
+
 @njit(cache=True, error_model="numpy")
 def run_block(trials: TrialInputs, b: int, blocks: int, world: WorldArrays, robot: RobotArrays, task: TaskRules,
               lanes: int, out: TrialOutputs) -> None:
     """Run block ``b``'s trials (b, b + blocks, ...) on ``lanes`` lanes to their ends; see the module doc.
 
-    A numba kernel: one cycle of every lane a loop pass, the scratch allocated once.
+    Once no trial waits and at most half the lanes run one, the running trials move to a block of
+    half the width (not below ``MIN_LANES``): a trial's arithmetic does not depend on its lane.
     """
     n = world.robots
     shapes = lane_shapes(world, robot, task)
-    f32 = np.float32
-    rob = np.zeros((ROB_FIELDS, n, lanes), dtype=f32)
-    for i in range(n):  # idle lanes: robots apart inside any arena, failed
-        rob[F_X, i, :] = 0.3 * (i % 8 + 1)
-        rob[F_Y, i, :] = 0.3 * (i // 8 + 1)
-    lane = np.zeros((LANE_FIELDS, lanes), dtype=f32)
-    sums = np.zeros((n + 2, lanes))
-    failed = np.ones((n, lanes), dtype=np.bool_)
-    entered = np.zeros((n, lanes), dtype=np.bool_)
-    fail_step = np.full((n, lanes), -1, dtype=np.int64)
-    goal_step = np.full((n, lanes), -1, dtype=np.int64)
-    d2 = np.zeros((n, n, lanes), dtype=f32)
-    dist = np.ones((2, n, n, lanes), dtype=f32)
-    rank = np.zeros((n, lanes), dtype=f32)
-    rel = np.zeros((2, lanes), dtype=f32)
-    tmp = np.zeros((SCRATCH_FIELDS, lanes), dtype=f32)
-    rays = np.zeros((5, robot.ir_cos.shape[0], lanes), dtype=f32)
-    res = np.zeros((3, lanes), dtype=f32)
-    pushed = np.zeros((n, lanes), dtype=np.bool_)
-    moved = np.zeros(lanes, dtype=np.bool_)
-    spread, working, new = np.zeros(lanes, dtype=f32), np.zeros(lanes, dtype=f32), np.zeros(lanes)
-    counts, remaining = np.zeros(lanes), np.zeros(lanes)
-    steps = np.zeros(lanes, dtype=np.int64)
-    trial = np.full(lanes, -1, dtype=np.int64)
+    rob, lane, sums, failed, entered, fail_step, goal_step, counts, remaining, steps, trial = new_block(n, lanes)
     k = b
     for w in range(lanes):
         trial[w] = next_trial(trials, k, blocks, w, world, robot, task, rob, lane, sums, failed, entered,
                               fail_step, goal_step, counts, remaining, out)
         k = trial[w] + blocks if trial[w] >= 0 else trials.params.shape[0]
-    active = lanes
-    while active > 0:
+    width = lanes
+    while True:
+        k = run_cycles(trials, k, blocks, world, robot, shapes, task, rob, lane, sums, failed, entered, fail_step,
+                       goal_step, counts, remaining, steps, trial, out)
+        if (trial >= 0).sum() == 0:
+            return
+        width = max(width // 2, MIN_LANES)
+        old = (rob, lane, sums, failed, entered, fail_step, goal_step)
+        old_counts, old_remaining, old_steps, old_trial = counts, remaining, steps, trial
+        rob, lane, sums, failed, entered, fail_step, goal_step, counts, remaining, steps, trial = new_block(n, width)
+        j = 0
+        for w in range(old_trial.shape[0]):
+            if old_trial[w] >= 0:
+                rob[:, :, j], lane[:, j], sums[:, j] = old[0][:, :, w], old[1][:, w], old[2][:, w]
+                failed[:, j], entered[:, j] = old[3][:, w], old[4][:, w]
+                fail_step[:, j], goal_step[:, j] = old[5][:, w], old[6][:, w]
+                counts[j], remaining[j] = old_counts[w], old_remaining[w]
+                steps[j], trial[j] = old_steps[w], old_trial[w]
+                j += 1
+
+
+@njit(cache=True, error_model="numpy")
+def run_cycles(trials: TrialInputs, k: int, blocks: int, world: WorldArrays, robot: RobotArrays, shapes: LaneShapes,
+               task: TaskRules, rob: np.ndarray, lane: np.ndarray, sums: np.ndarray, failed: np.ndarray,
+               entered: np.ndarray, fail_step: np.ndarray, goal_step: np.ndarray, counts: np.ndarray,
+               remaining: np.ndarray, steps: np.ndarray, trial: np.ndarray, out: TrialOutputs) -> int:
+    """Run a block's cycles until its trials are over or it should narrow (``run_block``); returns the next trial.
+
+    A numba kernel: one cycle of every lane a loop pass, the scratch allocated once.
+    """
+    n, lanes = rob.shape[1], rob.shape[2]
+    f32 = np.float32
+    d2 = np.zeros((n, n, lanes), dtype=f32)
+    dist = np.ones((2, n, n, lanes), dtype=f32)
+    rank = np.zeros((n, lanes), dtype=f32)
+    rel = np.zeros((2, lanes), dtype=f32)
+    tmp = np.zeros((SCRATCH_FIELDS, lanes), dtype=f32)
+    rays = np.zeros((5, shapes.ir_cos.shape[0], lanes), dtype=f32)
+    res = np.zeros((3, lanes), dtype=f32)
+    pushed = np.zeros((n, lanes), dtype=np.bool_)
+    moved = np.zeros(lanes, dtype=np.bool_)
+    spread, working, new = np.zeros(lanes, dtype=f32), np.zeros(lanes, dtype=f32), np.zeros(lanes)
+    while True:
         active = 0
         for w in range(lanes):  # trials over (at their start too), scored and replaced
             t = trial[w]
@@ -179,12 +219,14 @@ def run_block(trials: TrialInputs, b: int, blocks: int, world: WorldArrays, robo
                 k = t + blocks if t >= 0 else trials.params.shape[0]
                 steps[w] = 0
             trial[w] = t
+            active += 1 if t >= 0 else 0
+        if active == 0 or (k >= trials.params.shape[0] and lanes > MIN_LANES and 2 * active <= lanes):
+            return k
+        for w in range(lanes):
+            t = trial[w]
             if t >= 0:
-                active += 1
                 sums[n + 1, w] += draw_failures(trials.seeds[t], steps[w], task.period_steps, trials.theta[t],
-                                                     task.failure_cap, failed[:, w], fail_step[:, w])
-        if active == 0:
-            break
+                                                task.failure_cap, failed[:, w], fail_step[:, w])
         spread_and_distances(rob, failed, d2, dist, spread, working)
         for w in range(lanes):
             sums[n, w] += spread[w]
