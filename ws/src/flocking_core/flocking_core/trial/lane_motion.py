@@ -146,11 +146,12 @@ def lane_end_cycle(rob: np.ndarray, failed: np.ndarray, entered: np.ndarray, goa
     x1, y1 = np.float32(goal_area[2]), np.float32(goal_area[3])
     new[:] = 0.0
     for i in range(rob.shape[1]):
-        for w in range(rob.shape[2]):
-            x, y = rob[F_X, i, w], rob[F_Y, i, w]
-            ddx, ddy = x - rob[F_BX, i, w], y - rob[F_BY, i, w]
+        for w in range(rob.shape[2]):  # few arrays a loop, so that LLVM's alias checks let it vectorise
+            ddx, ddy = rob[F_X, i, w] - rob[F_BX, i, w], rob[F_Y, i, w] - rob[F_BY, i, w]
             step = math.sqrt(ddx * ddx + ddy * ddy)
             path[i, w] += select(failed[i, w], 0.0, np.float64(step))
+        for w in range(rob.shape[2]):
+            x, y = rob[F_X, i, w], rob[F_Y, i, w]
             now = (not entered[i, w]) & (x0 <= x) & (x <= x1) & (y0 <= y) & (y <= y1)
             entered[i, w] |= now
             goal_step[i, w] = steps[w] if now else goal_step[i, w]
