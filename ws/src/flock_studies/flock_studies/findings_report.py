@@ -97,13 +97,11 @@ def curve_lines(res: dict[str, Any]) -> list[str]:
                   "[95 % CI]", "Cohen's f"], rows)
 
 
-def profile_table(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str]],
-                  grids: Mapping[str, Sequence[float]]) -> list[str]:
-    """Return, per pair of profiles (NF label, F label) and cost weights, the optimum's shift F - NF.
+def profile_shifts(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str]],
+                   grids: Mapping[str, Sequence[float]]) -> tuple[list[list[str]], list[float]]:
+    """Return per pair of profiles (NF label, F label) and cost weights a table row of the optimum's shift F - NF.
 
-    Each shift is tested against 0 over the sets (one-sample t test); the failure shifts (an "NF" profile against an
-    "F" one of the same variant, every weighting) are one family, Holm-adjusted together (the environment shifts,
-    e.g. obs2 against deep, are not in it).
+    Also returns each row's p value (one-sample t test over the sets; NaN for a pair that is not a failure shift).
     """
     by: dict[str, list[dict[str, Any]]] = {}
     pvals: list[float] = []
@@ -128,14 +126,34 @@ def profile_table(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str
                         fmt(float(grid[int(np.argmin(mb.mean(0)))]), 3),
                         fmt(float(np.mean([r["completed"] for r in by[a]])), 2),
                         fmt(float(np.mean([r["completed"] for r in by[b]])), 2)])
-    family = [p for p in pvals if not math.isnan(p)]
-    adjusted = iter(holm(family))
-    for row, p in zip(out, pvals):
-        adj = math.nan if math.isnan(p) else next(adjusted)
+    return out, pvals
+
+
+def shift_table(out: list[list[str]], pvals: Sequence[float], adjusted: Sequence[float], family: int) -> list[str]:
+    """Return the Markdown table of ``profile_shifts`` rows with their p and Holm-adjusted p (family of ``family``)."""
+    for row, p, adj in zip(out, pvals, adjusted):
         row[5:5] = ["-", "-"] if math.isnan(p) else [f"{p:.2g}", f"{adj:.2g}" + (" *" if adj < 0.05 else "")]
     return table(["profiles", "cost weights", "mean best value (first)", "mean best value (second)",
-                  "shift [95 % CI] over sets", "p (t test)", f"Holm p ({len(family)} failure-shift tests)",
+                  "shift [95 % CI] over sets", "p (t test)", f"Holm p ({family} failure-shift tests)",
                   "best of the mean curve (first)", "(second)", "completed (first)", "(second)"], out)
+
+
+def holm_with_gaps(pvals: Sequence[float]) -> list[float]:
+    """Holm-adjust the p values that are not NaN as one family; NaN stays NaN."""
+    adjusted = iter(holm([p for p in pvals if not math.isnan(p)]))
+    return [math.nan if math.isnan(p) else next(adjusted) for p in pvals]
+
+
+def profile_table(rows: Sequence[dict[str, Any]], pairs: Sequence[tuple[str, str]],
+                  grids: Mapping[str, Sequence[float]]) -> list[str]:
+    """Return, per pair of profiles (NF label, F label) and cost weights, the optimum's shift F - NF.
+
+    Each shift is tested against 0 over the sets (one-sample t test); the failure shifts (an "NF" profile against an
+    "F" one of the same variant, every weighting) are one family, Holm-adjusted together (the environment shifts,
+    e.g. obs2 against deep, are not in it).
+    """
+    out, pvals = profile_shifts(rows, pairs, grids)
+    return shift_table(out, pvals, holm_with_gaps(pvals), sum(not math.isnan(p) for p in pvals))
 
 
 def _failure_pair(a: str, b: str) -> bool:

@@ -65,25 +65,58 @@ def _escape(db: str, experiment: str, escape_db: str, escape_experiment: str, ou
     return lines
 
 
-def _profiles(path: str, out: Path, data: dict[str, Any]) -> list[str]:
-    """Return the Markdown of the profile study; its figures."""
+PROFILE_PAIRS = [("P obs2 NF", "P obs2 F"), ("P obs2 NF", "P obs2 F x4"), ("P deep NF", "P deep F"),
+                 ("P near NF", "P near F"), ("P dither NF", "P dither F"), ("N obs1 NF", "N obs2 NF"),
+                 ("N obs1 F", "N obs2 F"), ("P obs2 NF", "P deep NF"), ("P obs2 NF", "P near NF")]
+
+
+def _profiles(paths: Sequence[str], out: Path, data: dict[str, Any]) -> list[str]:
+    """Return the Markdown of the profile studies (one table a file); their figures.
+
+    Each table's failure shifts are Holm-adjusted within the table; with several files, a second table adjusts every
+    failure shift of all the files as one family.
+    """
+    import math
+
     from flock_studies.findings_figures import fig_profiles
-    from flock_studies.findings_report import profile_table
+    from flock_studies.findings_report import holm_with_gaps, profile_shifts, shift_table
     from flocking_core.ld.params import DEFAULT_GRIDS
 
-    rows = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
-    labels = sorted({r["label"] for r in rows})
-    tag = "" if Path(path).name == "profiles.jsonl" else f"_{Path(path).stem}"  # the first study's file keeps its names
-    data[f"profile_labels{tag}"] = labels
-    pairs = [("P obs2 NF", "P obs2 F"), ("P obs2 NF", "P obs2 F x4"), ("P deep NF", "P deep F"),
-             ("P near NF", "P near F"), ("P dither NF", "P dither F"), ("N obs1 NF", "N obs2 NF"),
-             ("N obs1 F", "N obs2 F"), ("P obs2 NF", "P deep NF"), ("P obs2 NF", "P near NF")]
     grids = {k: tuple(v) for k, v in DEFAULT_GRIDS.items()}
-    for param in ("P", "N"):
-        mine = [x for x in labels if x.startswith(param)]
-        if mine:
-            fig_profiles(rows, mine, grids[param], out / f"findings_profiles{tag}_{param}.png")
-    return profile_table(rows, pairs, grids)
+    lines: list[str] = []
+    tables = []
+    for path in paths:
+        rows = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+        labels = sorted({r["label"] for r in rows})
+        tag = "" if Path(path).name == "profiles.jsonl" else f"_{Path(path).stem}"  # the first file keeps its names
+        data[f"profile_labels{tag}"] = labels
+        for param in ("P", "N"):
+            mine = [x for x in labels if x.startswith(param)]
+            if mine:
+                fig_profiles(rows, mine, grids[param], out / f"findings_profiles{tag}_{param}.png")
+        shifts, pvals = profile_shifts(rows, PROFILE_PAIRS, grids)
+        tables.append((Path(path).name, shifts, pvals))
+        lines += [f"## Cost profiles of the modelling variants ({Path(path).name})", ""]
+        lines += shift_table([list(r) for r in shifts], pvals, holm_with_gaps(pvals),
+                             sum(not math.isnan(p) for p in pvals))
+    if len(tables) > 1:
+        every = [p for _, _, pvals in tables for p in pvals]
+        adjusted = iter(holm_with_gaps(every))
+        family = sum(not math.isnan(p) for p in every)
+        lines += ["", f"## Failure shifts of all {len(tables)} profile files, Holm-adjusted as one family", ""]
+        rows_all, p_all, adj_all = [], [], []
+        joint: dict[str, list[dict[str, Any]]] = {}
+        for name, shifts, pvals in tables:
+            for row, p in zip(shifts, pvals):
+                adj = next(adjusted)
+                if not math.isnan(p):
+                    rows_all.append([f"{row[0]} ({name})"] + row[1:])
+                    p_all.append(p)
+                    adj_all.append(adj)
+                    joint.setdefault(name, []).append({"pair": row[0], "weights": row[1], "p": p, "holm": adj})
+        data["profile_shifts_joint_holm"] = joint
+        lines += shift_table(rows_all, p_all, adj_all, family)
+    return lines
 
 
 def _variant(db: str, experiment: str, data: dict[str, Any]) -> list[str]:
@@ -170,10 +203,9 @@ def write_findings(args: argparse.Namespace) -> int:
     elif args.escape_db:
         lines += ["## Trap-escape race against the paper's method", ""]
         lines += _escape(args.db, args.experiment, args.escape_db, args.escape_experiment, out, data)
-    for path in args.profiles or []:
-        if Path(path).exists():
-            lines += [f"## Cost profiles of the modelling variants ({Path(path).name})", ""]
-            lines += _profiles(path, out, data)
+    profiles = [path for path in args.profiles or [] if Path(path).exists()]
+    if profiles:
+        lines += _profiles(profiles, out, data)
     if args.races and Path(args.races).exists():
         from flock_studies.findings_report import race_table
 

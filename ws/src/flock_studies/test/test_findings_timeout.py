@@ -88,3 +88,29 @@ def test_profile_shifts_are_holm_adjusted_over_the_failure_shifts_only():
     assert "Holm p (4 failure-shift tests)" in lines[0]  # one pair x 4 weightings; the world pair is not tested
     world = [line for line in lines if line.startswith("| P obs2 NF -> P deep NF")]
     assert world and all("| - | - |" in line for line in world)
+
+
+def test_several_profile_files_are_also_holm_adjusted_as_one_family(tmp_path):
+    from flock_studies.findings_study import write_findings
+
+    paths = []
+    for name, shift in (("a", 2), ("b", 1)):
+        rows = []
+        for label, best in (("P obs2 NF", 2), ("P obs2 F", 2 + shift)):
+            for s in range(5):
+                for k in range(7):
+                    cost = abs(k - best - (s % 2)) + 1.0
+                    rows.append({"label": label, "set": s, "point": k, "T": 30.0 * cost, "D": 0.0, "I": 0.0,
+                                 "completed": True})
+        path = tmp_path / f"profiles_{name}.jsonl"
+        path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+        paths.append(str(path))
+    args = argparse.Namespace(out=str(tmp_path / "out"), db=None, experiment="findings30", runs=[10], escape_db=None,
+                              escape_experiment="escape30", profiles=paths, races=None, variant=None, trap=None,
+                              trap_db=None, trap_run=0, timeout_db=None, earlier=None, report="prof")
+    assert write_findings(args) == 0
+    joint = json.loads((tmp_path / "out" / "prof.json").read_text())["profile_shifts_joint_holm"]
+    assert set(joint) == {"profiles_a.jsonl", "profiles_b.jsonl"}
+    tests = [t for rows in joint.values() for t in rows]
+    assert len(tests) == 8 and all(t["holm"] >= t["p"] for t in tests)  # 2 files x 4 weightings, one family
+    assert "Holm p (8 failure-shift tests)" in (tmp_path / "out" / "prof.md").read_text()
