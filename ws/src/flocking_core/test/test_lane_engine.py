@@ -53,8 +53,8 @@ def _costs(results):
 
 
 def test_lane_results_depend_only_on_the_spec():
-    specs = [TrialSpec(theta=F_DEFAULT_THETA, seed=s) for s in range(1, 41)]
-    wide = BatchEngine("obs2", exact=False).run(specs)
+    specs = [TrialSpec(theta=F_DEFAULT_THETA, seed=s) for s in range(1, 81)]  # 2 blocks of 64 lanes, narrowing to 32
+    wide = BatchEngine("obs2", exact=False, threads=2).run(specs)
     narrow = BatchEngine("obs2", exact=False, lanes=3, threads=1).run(specs[::-1])
     assert _costs(wide) == _costs(narrow[::-1])
     for r, q in zip(wide, narrow[::-1]):

@@ -20,7 +20,7 @@ from numba import njit, prange
 
 from flocking_core.ld.law import CONTROLLERS, FRONT_SECTOR
 from flocking_core.trial.kernel import ROBOT_BLOCK_ROBOTS, simulate_trial
-from flocking_core.trial.lanes import run_lanes
+from flocking_core.trial.lanes import MIN_LANES, run_lanes
 from flocking_core.trial.loop import (
     R_STEPS,
     R_T,
@@ -189,14 +189,15 @@ class BatchEngine:
             _run_batch(trials, self._world, self._robot, task, self.cells, self.spread_pairs, out)
 
     def _run_lanes(self, trials: TrialInputs, task: TaskRules, out: TrialOutputs) -> None:
-        """Run the lane engine over every trial: one block a thread (fewer for a small batch).
+        """Run the lane engine over every trial: one block a thread (fewer for a batch under MIN_LANES a thread).
 
         A block's last trials run with its other lanes idle, so more blocks cost more: 1,000 paper-bench
         trials on 2 threads gave 6.7-7.4 M robot-steps per CPU second with one block a thread, 6.0 with
-        two, 5.3-5.4 with four (docs/SCALE.md).
+        two, 5.3-5.4 with four (docs/SCALE.md, 32 float64 lanes). A small batch's blocks are narrower
+        (``lanes.block_width``), so that 40 trials run on two threads of 32 lanes, not one of 64.
         """
         k = trials.params.shape[0]
-        blocks = max(1, min(numba.get_num_threads(), -(-k // self.lanes)))
+        blocks = max(1, min(numba.get_num_threads(), -(-k // min(self.lanes, MIN_LANES))))
         with numba.parallel_chunksize(1):
             run_lanes(trials, self._world, self._robot, task, blocks, self.lanes, out)
 

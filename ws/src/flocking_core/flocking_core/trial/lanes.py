@@ -47,13 +47,31 @@ from flocking_core.trial.records import RobotArrays, TaskRules, TrialInputs, Tri
 from flocking_core.trial.task import draw_failures
 from flocking_core.world.start import START_CLEARANCE, sample_start_poses
 
+MIN_LANES = 32  # a block's tail narrows to this many lanes, no fewer (a narrower loop costs as much a cycle)
+
 
 @njit(parallel=True, cache=True, error_model="numpy")
 def run_lanes(trials: TrialInputs, world: WorldArrays, robot: RobotArrays, task: TaskRules, blocks: int, lanes: int,
               out: TrialOutputs) -> None:
-    """Every trial of a batch on ``blocks`` blocks of ``lanes`` lanes, blocks in parallel; see the module doc."""
+    """Every trial of a batch on ``blocks`` blocks of ``lanes`` lanes, blocks in parallel; see the module doc.
+
+    A block is narrower than ``lanes`` where its share of the batch needs fewer lanes (``block_width``).
+    """
+    lanes = block_width(trials.params.shape[0], blocks, lanes)
     for b in prange(blocks):
         run_block(trials, np.int64(b), blocks, world, robot, task, lanes, out)
+
+
+@njit(cache=True, error_model="numpy")
+def block_width(k: int, blocks: int, lanes: int) -> int:
+    """Return the lanes a block of ``k`` trials on ``blocks`` blocks needs: its share rounded up to ``MIN_LANES``.
+
+    At most ``lanes``; lanes of ``MIN_LANES`` or fewer are kept as they are.
+    """
+    if lanes <= MIN_LANES or k <= 0:
+        return lanes
+    per_block = -(-k // max(blocks, 1))
+    return min(lanes, -(-per_block // MIN_LANES) * MIN_LANES)
 
 
 @njit(cache=True, error_model="numpy")
@@ -127,9 +145,6 @@ def next_trial(trials: TrialInputs, k: int, blocks: int, w: int, world: WorldArr
         k += blocks
     failed[:, w] = True
     return -1
-
-
-MIN_LANES = 32  # a block's tail narrows to this many lanes, no fewer (a narrower loop costs as much a cycle)
 
 
 @njit(cache=True, error_model="numpy")
