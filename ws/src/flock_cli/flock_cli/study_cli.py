@@ -20,6 +20,7 @@ STUDIES: dict[str, tuple[str, str]] = {
     "findings-races": ("findings_races", "the eta-rule readings at the race level (rows for findings)"),
     "findings-replay": ("findings_replay", "replay a stored run's final sets on fresh seeds"),
     "findings-trap": ("findings_trap", "the cost landscape at the trapped Obs2F set (for findings)"),
+    "findings-verify": ("findings_verify", "re-simulate a sample of a store's trials: same bits as stored?"),
 }
 
 

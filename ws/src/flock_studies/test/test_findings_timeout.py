@@ -114,3 +114,21 @@ def test_several_profile_files_are_also_holm_adjusted_as_one_family(tmp_path):
     tests = [t for rows in joint.values() for t in rows]
     assert len(tests) == 8 and all(t["holm"] >= t["p"] for t in tests)  # 2 files x 4 weightings, one family
     assert "Holm p (8 failure-shift tests)" in (tmp_path / "out" / "prof.md").read_text()
+
+
+def test_verify_re_simulates_stored_trials_and_names_one_that_differs(tmp_path):
+    import sqlite3
+
+    from flock_studies.findings_verify import main, verify_store
+
+    exp = experiment_from_dict(TINY, source="tiny.yaml", yaml_text=repr(TINY))
+    db = str(tmp_path / "dtg.sqlite")
+    run_experiment(exp, db)
+    got = verify_store(db, "tinydtg", 12, ["Obs2F"])
+    assert got["checked"] == 12 and got["identical"] == 12
+    with sqlite3.connect(db) as con:
+        key = con.execute("SELECT key FROM trials ORDER BY key LIMIT 1").fetchone()[0]
+        con.execute("UPDATE trials SET T = T + 0.1 WHERE key = ?", (key,))
+    assert main([db, "tinydtg", "--sample", "1000"]) == 1
+    assert verify_store(db, "tinydtg", 1000)["differing"] == [key]
+    assert main([db, "nosuch"]) == 2
