@@ -69,7 +69,11 @@ def resolve_contacts_cells(px: np.ndarray, py: np.ndarray, movable: np.ndarray, 
                            cylinders: np.ndarray, boxes: np.ndarray, grid: np.ndarray, iterations: int,
                            start: np.ndarray, coords: np.ndarray, key: np.ndarray, snap: np.ndarray,
                            pushed: np.ndarray) -> None:
-    """``geometry.resolve_contacts`` over a grid (``cells.new_sorted_cells``); ``snap`` (2, n), ``pushed``: scratch."""
+    """``geometry.resolve_contacts`` over a grid (``cells.new_sorted_cells``); ``snap`` (2, n), ``pushed``: scratch.
+
+    One numba kernel, long on purpose: the pair listing and the rounds that reuse it share their scratch in one
+    compiled loop nest (a call per round would pay numba's reference counting at every robot).
+    """
     n = px.shape[0]
     reach2 = 4.0 * radius * radius
     slack = CONTACT_SLACK * radius
