@@ -76,6 +76,20 @@ def _fleet(lan: Lan, graph: LanGraph, *args: str, timeout: float = 60.0) -> tupl
     return proc.returncode, dict(json.loads(lines[-1]), launched_wall=launched), err
 
 
+def _fleet_status(lan: Lan, graph: LanGraph, attempts: int = 3) -> dict[str, Any]:
+    """``flock fleet status --expect ROBOTS`` from a new process, asked again while it names a robot missing.
+
+    Over the lossy LAN a fresh process can miss a robot's reply within its wait (it then lists the robot under
+    "missing", as it should); a user asks again, and so does the test, a bounded number of times.
+    """
+    status: dict[str, Any] = {}
+    for _ in range(attempts):
+        status = _fleet(lan, graph, "status", "--expect", str(ROBOTS))[1]
+        if not status.get("missing"):
+            break
+    return status
+
+
 def _halt_logged(log: Path, reply: dict[str, Any]) -> float | None:
     """Return s from the command's first publication to the LD node's log line of its halt (None: not yet)."""
     needle = f"-> halted: fleet stop #{reply['seq']} from {reply['sender']}"
@@ -154,7 +168,7 @@ def _stop_while_moving(driver: DriverProcess, lan: Lan, graph: LanGraph, seed: i
         driver.wait("trial", 60.0)
     with pytest.raises(DriverError, match=r"the fleet is stopped \(flock fleet resume\)"):
         driver.trial(seed + 100, wall_timeout=60.0)
-    status = warm.ask("status") if warm is not None else _fleet(lan, graph, "status", "--expect", str(ROBOTS))[1]
+    status = warm.ask("status") if warm is not None else _fleet_status(lan, graph)
     assert [r["state"] for r in status["robots"]] == ["halted"] * ROBOTS, status
     resumed = warm.ask("resume") if warm is not None else _fleet(lan, graph, "resume", "--expect", str(ROBOTS))[1]
     assert len(resumed["confirmed"]) == ROBOTS, resumed
